@@ -329,11 +329,13 @@ def explore_bulk(surface: Surface | str, seed: int, config: ExploreConfig | None
 
 
 def generate(surfaces: Iterable[Surface | str], repeats: int, seed: int, *, procedure: str = "both",
-             feedback: bool = True, config: ExploreConfig | None = None, progress: bool = True) -> list[Recording]:
+             feedback: bool = True, config: ExploreConfig | None = None, progress: bool = True,
+             jobs: int = 1) -> list[Recording]:
     """`repeats` bulk explorations of every surface, deterministic given `seed`.
 
     Exploration i of surface j uses the seed sequence [seed, j, i] (an exploration does not
-    change when others are added). procedure: "pressure", "lateral" or "both".
+    change when others are added). procedure: "pressure", "lateral" or "both". `jobs` > 1
+    computes them in that many forked worker processes; the recordings do not depend on it.
     """
     if procedure not in PROCEDURES:
         raise ConfigError(f"procedure {procedure!r}; expected one of {list(PROCEDURES)}")
@@ -341,16 +343,28 @@ def generate(surfaces: Iterable[Surface | str], repeats: int, seed: int, *, proc
         raise ConfigError(f"repeats={repeats}; expected at least 1 exploration per material")
     cfg = config or ExploreConfig()
     surfaces = [get_surface(s) if isinstance(s, str) else s for s in surfaces]
-    fn = {"pressure": lambda s, k: pressure_bulk(s, k, cfg), "lateral": lambda s, k: lateral_bulk(s, k, cfg, feedback),
-          "both": lambda s, k: explore_bulk(s, k, cfg, feedback)}[procedure]
-    jobs = [(j, s, i) for j, s in enumerate(surfaces) for i in range(repeats)]
-    out = []
-    for j, surface, i in tqdm(jobs, desc=f"{procedure} HEPs", unit="exploration", disable=not progress, leave=False):
-        take = int(np.random.default_rng([int(seed), j, i]).integers(0, 2**31 - 1))
-        rec = fn(surface, take)
-        rec.extra.update({"take": i, "explore_seed": int(seed)})
-        out.append(rec)
-    return out
+    work = [(procedure, feedback, cfg, int(seed), j, s, i) for j, s in enumerate(surfaces) for i in range(repeats)]
+    bar = dict(total=len(work), desc=f"{procedure} HEPs", unit="exploration", disable=not progress, leave=False)
+    if jobs > 1 and len(work) > 1:
+        import multiprocessing as mp
+
+        with mp.get_context("fork").Pool(int(jobs)) as pool:
+            return list(tqdm(pool.imap(_explore_one, work, chunksize=16), **bar))
+    return [_explore_one(w) for w in tqdm(work, **bar)]
+
+
+def _explore_one(work: tuple) -> Recording:
+    """Exploration i of surface j (one `generate` work item)."""
+    procedure, feedback, cfg, seed, j, surface, i = work
+    take = int(np.random.default_rng([seed, j, i]).integers(0, 2**31 - 1))
+    if procedure == "pressure":
+        rec = pressure_bulk(surface, take, cfg)
+    elif procedure == "lateral":
+        rec = lateral_bulk(surface, take, cfg, feedback)
+    else:
+        rec = explore_bulk(surface, take, cfg, feedback)
+    rec.extra.update({"take": i, "explore_seed": seed})
+    return rec
 
 
 # ============================================================================ the arm

@@ -14,6 +14,7 @@ explorations, 2 runs, 40 epochs) for a smoke run.
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from pathlib import Path
 
@@ -38,7 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fig5", default=None, help="save a Fig. 5-like bar chart (PNG)")
     parser.add_argument("--fig3", default=None, help="save a Fig. 3-like overlay (50 explorations of ID-3, PNG)")
     parser.add_argument("--quick", action="store_true", help="reduced setting: 8 materials x 20, 2 runs, 40 epochs")
-    parser.add_argument("--jobs", type=int, default=1, help="trainings at once (worker processes, default 1)")
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                        help="explorations / trainings at once in worker processes (default: the CPU count, %(default)s)")
     parser.add_argument("--no-progress", action="store_true", help="hide progress bars")
 
 
@@ -53,7 +55,8 @@ def _data(args, n_materials: int, n_expl: int):
         if len(recs) == n_materials * n_expl:
             return recs, {"path": str(path), "cached": True, "seconds": time.perf_counter() - t0}
     surfaces = E.kerzel_surfaces()[:n_materials]
-    recs = E.generate(surfaces, n_expl, args.seed, procedure="both", feedback=True, progress=not args.no_progress)
+    recs = E.generate(surfaces, n_expl, args.seed, procedure="both", feedback=True, progress=not args.no_progress,
+                      jobs=args.jobs)
     gen_s = time.perf_counter() - t0
     write_dataset(path, recs)
     return recs, {"path": str(path), "cached": False, "seconds": gen_s,

@@ -44,6 +44,17 @@ def test_bulk_lateral_hep_holds_the_pre_slide_force_within_10_percent_and_gives_
                for r in recs)
 
 
+def test_parallel_generation_gives_the_same_explorations_as_one_process():
+    surfaces = E.kerzel_surfaces(["3", "14"])
+    one = E.generate(surfaces, 3, 5, progress=False)
+    two = E.generate(surfaces, 3, 5, progress=False, jobs=2)
+    assert [r.extra["take"] for r in two] == [0, 1, 2, 0, 1, 2]
+    for a, b in zip(one, two):
+        assert a.material == b.material and a.extra == b.extra
+        for m in ("pressure", "force_norm"):
+            np.testing.assert_array_equal(a.signals[m].data, b.signals[m].data)
+
+
 def test_fifty_explorations_with_feedback_vary_less_than_fifty_without():
     s = E.kerzel_surfaces(["3"])[0]  # ID-3, smooth hard plastic, as in Fig. 3
     with_fb = np.stack([r.signals["force_norm"].data for r in E.generate([s], 50, 0, procedure="lateral",
