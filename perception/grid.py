@@ -289,7 +289,10 @@ def _run_ray(work, todo, on_done, progress, jobs, address, max_retries):
     started = False
     if not ray.is_initialized():
         if address in (None, "local"):
-            ray.init(num_cpus=max(1, jobs), include_dashboard=False, log_to_driver=False)
+            # a private one-machine cluster: loopback only, no usage report leaves the machine
+            os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+            ray.init(num_cpus=max(1, jobs), include_dashboard=False, log_to_driver=False,
+                     _node_ip_address="127.0.0.1")
         else:
             ray.init(address=address, log_to_driver=False)
         started = True
