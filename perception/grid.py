@@ -275,6 +275,16 @@ def _run_pool(work, todo, on_done, progress, jobs):
         _POOL_WORK = None
 
 
+def _private_ray_env() -> None:
+    """A private one-machine cluster stays on 127.0.0.1 and sends no usage report.
+
+    `RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0` is Ray's single-node switch (its node then binds to the
+    loopback address); both are read when Ray is imported, so this runs before the import.
+    """
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+
+
 def _import_ray():
     try:
         import ray
@@ -289,8 +299,6 @@ def _run_ray(work, todo, on_done, progress, jobs, address, max_retries):
     started = False
     if not ray.is_initialized():
         if address in (None, "local"):
-            # a private one-machine cluster: loopback only, no usage report leaves the machine
-            os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
             ray.init(num_cpus=max(1, jobs), include_dashboard=False, log_to_driver=False,
                      _node_ip_address="127.0.0.1")
         else:
@@ -333,6 +341,8 @@ def run_grid(work: GridWork, cells: Sequence[Cell], exp_dir: str | os.PathLike, 
     if jobs < 1:
         raise ConfigError(f"jobs = {jobs}; expected >= 1")
     if executor == "ray":
+        if ray_address in (None, "local"):
+            _private_ray_env()
         _import_ray()  # fail before any work
     exp_dir = Path(exp_dir)
     (exp_dir / "cells").mkdir(parents=True, exist_ok=True)
