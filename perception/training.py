@@ -534,6 +534,11 @@ def train(data: Dataset | Sequence[Recording], config: TrainConfig, train_idx: S
             state["best_epoch"] = ts["best_epoch"]
         clf.normaliser = ck["normalisation"]
 
+    # fixed-length inputs without crops (e.g. Kerzel's 300 samples): stack once, index per batch
+    stacked = None
+    if config.crop_frames is None and xs_fit and all(
+            len({x[m].shape for x in xs_fit}) == 1 for m in config.modalities):
+        stacked = {m: torch.stack([x[m] for x in xs_fit]) for m in config.modalities}
     training_state = None
     bar = tqdm(range(state["epoch"], config.epochs), desc="train", disable=not progress, leave=False,
                initial=state["epoch"], total=config.epochs)
@@ -549,15 +554,19 @@ def train(data: Dataset | Sequence[Recording], config: TrainConfig, train_idx: S
             ids = perm[b:b + config.batch_size]
             if len(ids) < 2 and len(perm) > 1:
                 continue  # batch norm needs >1 sample
-            items = []
-            for j in ids:
-                x = xs_fit[j]
-                if config.crop_frames is not None:
-                    n = min(v.shape[0] for v in x.values())
-                    s = int(np_rng.integers(0, max(1, n - config.crop_frames + 1)))
-                    x = {m: v[s:s + config.crop_frames] for m, v in x.items()}
-                items.append(x)
-            xb, lengths = _collate(items, config.modalities)
+            if stacked is not None:
+                sel = torch.as_tensor(ids)
+                xb, lengths = {m: v[sel] for m, v in stacked.items()}, None
+            else:
+                items = []
+                for j in ids:
+                    x = xs_fit[j]
+                    if config.crop_frames is not None:
+                        n = min(v.shape[0] for v in x.values())
+                        s = int(np_rng.integers(0, max(1, n - config.crop_frames + 1)))
+                        x = {m: v[s:s + config.crop_frames] for m, v in x.items()}
+                    items.append(x)
+                xb, lengths = _collate(items, config.modalities)
             opt.zero_grad()
             yb = y_fit[ids]
             if config.freq_mask > 0:
@@ -596,9 +605,9 @@ def train(data: Dataset | Sequence[Recording], config: TrainConfig, train_idx: S
         state["history"].append(rec)
         state["epoch"] = epoch + 1
         bar.set_postfix({k: f"{v:.3f}" for k, v in rec.items() if k != "epoch"})
-        training_state = {**state, "model": copy.deepcopy(model.state_dict()), "optimizer": opt.state_dict(),
-                          "rng": {"torch": torch.get_rng_state(), "numpy": np_rng.bit_generator.state}}
         if checkpoint_path is not None:
+            training_state = {**state, "model": copy.deepcopy(model.state_dict()), "optimizer": opt.state_dict(),
+                              "rng": {"torch": torch.get_rng_state(), "numpy": np_rng.bit_generator.state}}
             clf.save(checkpoint_path, training_state=training_state)
         if val_idx and config.patience is not None and state["bad_epochs"] >= config.patience:
             break
