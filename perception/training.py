@@ -37,7 +37,7 @@ import torch
 import torch.nn as nn
 from tqdm import tqdm
 
-from perception import models
+from perception import distributed, models
 from perception.dataset import Dataset
 from perception.features import FeatureConfig, extract
 from perception.probability import expected_calibration_error, fit_temperature, softmax
@@ -249,10 +249,13 @@ class Classifier:
                     items.append((i, {m: v[s:s + crop] for m, v in x.items()}))
         logits = np.zeros((len(feats), len(self.classes)))
         counts = np.zeros(len(feats))
+        dev = next(self.model.parameters()).device
         for b in range(0, len(items), batch_size):
             chunk = items[b:b + batch_size]
             xb, lengths = _collate([c[1] for c in chunk], self.modalities)
-            lb = self.model(xb, lengths).numpy()
+            if dev.type != "cpu":  # a model trained on a GPU (torchrun + NCCL)
+                xb, lengths = _to_device(xb, lengths, dev)
+            lb = self.model(xb, lengths).cpu().numpy()
             for (i, _), row in zip(chunk, lb):
                 logits[i] += row
                 counts[i] += 1
@@ -367,6 +370,11 @@ def _atomic_save(obj: dict, path: Path) -> Path:
     return path
 
 
+def _to_device(xb: dict[str, torch.Tensor], lengths: dict[str, torch.Tensor] | None, dev: torch.device):
+    return ({m: v.to(dev) for m, v in xb.items()},
+            None if lengths is None else {m: v.to(dev) for m, v in lengths.items()})
+
+
 def _collate(xs: Sequence[dict[str, torch.Tensor]], modalities: Sequence[str]
              ) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor] | None]:
     batch, lengths = {}, {}
@@ -455,7 +463,13 @@ def train(data: Dataset | Sequence[Recording], config: TrainConfig, train_idx: S
     of all recordings (`compute_features`), to share them across folds. The normalisation is
     fitted on the fitting recordings only. Returns the best-validation model, with its temperature
     fitted on the validation recordings.
+
+    Under torchrun (after `perception.distributed.init_from_env`) the run is data-parallel: each
+    rank trains on its shard of every epoch's permutation (DistributedDataParallel averages the
+    gradients); validation, early stopping, temperature, checkpoints and progress are rank 0's.
     """
+    ctx = distributed.current()
+    progress = progress and ctx.is_rank0
     recordings = list(data.recordings if isinstance(data, Dataset) else data)
     rates = (data.rates_hz if isinstance(data, Dataset) else {m: recordings[0].signals[m].rate_hz for m in config.modalities})
     for m in config.modalities:
@@ -503,6 +517,7 @@ def train(data: Dataset | Sequence[Recording], config: TrainConfig, train_idx: S
                      info={"fit_materials": sorted({recordings[i].material for i in fit_idx}),
                            "val_materials": sorted({recordings[i].material for i in val_idx}),
                            "n_fit": len(fit_idx), "n_val": len(val_idx)})
+    net = distributed.wrap(model, ctx)  # the model itself in a single process
     if config.optimizer == "adam":
         opt = torch.optim.Adam(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     else:
@@ -542,6 +557,7 @@ def train(data: Dataset | Sequence[Recording], config: TrainConfig, train_idx: S
     training_state = None
     bar = tqdm(range(state["epoch"], config.epochs), desc="train", disable=not progress, leave=False,
                initial=state["epoch"], total=config.epochs)
+    batch_size = distributed.rank_batch_size(config.batch_size, ctx)
     for epoch in bar:
         model.train()
         if config.balance != "none":
@@ -549,9 +565,15 @@ def train(data: Dataset | Sequence[Recording], config: TrainConfig, train_idx: S
             perm = np_rng.choice(len(fit_idx), size=len(fit_idx), replace=True, p=w)
         else:
             perm = np_rng.permutation(len(fit_idx))
+        # distributed: every rank drew the same permutation and takes its shard; crops, masks and
+        # mixup draw from a per-rank, per-epoch stream (a resumed run redraws the same ones)
+        aug_rng = np_rng
+        if ctx.active:
+            perm = distributed.shard(perm, ctx)
+            aug_rng = np.random.default_rng([config.seed, epoch, ctx.rank])
         total, nb = 0.0, 0
-        for b in range(0, len(perm), config.batch_size):
-            ids = perm[b:b + config.batch_size]
+        for b in range(0, len(perm), batch_size):
+            ids = perm[b:b + batch_size]
             if len(ids) < 2 and len(perm) > 1:
                 continue  # batch norm needs >1 sample
             if stacked is not None:
@@ -563,34 +585,38 @@ def train(data: Dataset | Sequence[Recording], config: TrainConfig, train_idx: S
                     x = xs_fit[j]
                     if config.crop_frames is not None:
                         n = min(v.shape[0] for v in x.values())
-                        s = int(np_rng.integers(0, max(1, n - config.crop_frames + 1)))
+                        s = int(aug_rng.integers(0, max(1, n - config.crop_frames + 1)))
                         x = {m: v[s:s + config.crop_frames] for m, v in x.items()}
                     items.append(x)
                 xb, lengths = _collate(items, config.modalities)
             opt.zero_grad()
             yb = y_fit[ids]
+            if ctx.device.type != "cpu":
+                (xb, lengths), yb = _to_device(xb, lengths, ctx.device), yb.to(ctx.device)
             if config.freq_mask > 0:
                 for m in config.modalities:
                     d = xb[m].shape[2]
                     for j in range(xb[m].shape[0]):
-                        w_ = int(np_rng.integers(0, config.freq_mask + 1))
+                        w_ = int(aug_rng.integers(0, config.freq_mask + 1))
                         if w_:
-                            f0 = int(np_rng.integers(0, d - w_ + 1))
+                            f0 = int(aug_rng.integers(0, d - w_ + 1))
                             xb[m][j, :, f0:f0 + w_] = 0.0
             if config.mixup_alpha > 0:
-                lam = float(np_rng.beta(config.mixup_alpha, config.mixup_alpha))
-                order = torch.as_tensor(np_rng.permutation(len(ids)))
+                lam = float(aug_rng.beta(config.mixup_alpha, config.mixup_alpha))
+                order = torch.as_tensor(aug_rng.permutation(len(ids)), device=yb.device)
                 xb = {m: lam * v + (1 - lam) * v[order] for m, v in xb.items()}
-                out = model(xb, lengths)
+                out = net(xb, lengths)
                 loss = lam * loss_fn(out, yb) + (1 - lam) * loss_fn(out, yb[order])
             else:
-                loss = loss_fn(model(xb, lengths), yb)
+                loss = loss_fn(net(xb, lengths), yb)
             loss.backward()
             opt.step()
             total += loss.item()
             nb += 1
+        if ctx.active:  # the mean loss over every rank's batches
+            total, nb = distributed.all_sum([total, nb], ctx)
         rec = {"epoch": epoch + 1, "train_loss": total / max(nb, 1)}
-        if val_idx:
+        if val_idx and ctx.is_rank0:
             lv = clf.logits_from_features([features[i] for i in val_idx])
             yv = y[val_idx]
             p = softmax(lv)
@@ -605,11 +631,12 @@ def train(data: Dataset | Sequence[Recording], config: TrainConfig, train_idx: S
         state["history"].append(rec)
         state["epoch"] = epoch + 1
         bar.set_postfix({k: f"{v:.3f}" for k, v in rec.items() if k != "epoch"})
-        if checkpoint_path is not None:
+        if checkpoint_path is not None and ctx.is_rank0:
             training_state = {**state, "model": copy.deepcopy(model.state_dict()), "optimizer": opt.state_dict(),
                               "rng": {"torch": torch.get_rng_state(), "numpy": np_rng.bit_generator.state}}
             clf.save(checkpoint_path, training_state=training_state)
-        if val_idx and config.patience is not None and state["bad_epochs"] >= config.patience:
+        stop = bool(val_idx) and config.patience is not None and state["bad_epochs"] >= config.patience
+        if distributed.broadcast_flag(stop, ctx):  # rank 0 decides; every rank stops at the same epoch
             break
     bar.close()
     if state["best_state"] is not None:
@@ -617,13 +644,16 @@ def train(data: Dataset | Sequence[Recording], config: TrainConfig, train_idx: S
     clf.info["history"] = state["history"]
     clf.info["epochs_run"] = state["epoch"]
     clf.info["best_epoch"] = state.get("best_epoch", state["epoch"])
-    if val_idx and calibrate:
+    if ctx.active:
+        clf.info["distributed"] = {"world_size": ctx.world_size, "backend": ctx.backend, "rank_batch": batch_size,
+                                   "rank_shard": len(distributed.shard(np.arange(len(fit_idx)), ctx))}
+    if val_idx and calibrate and ctx.is_rank0:
         lv = clf.logits_from_features([features[i] for i in val_idx])
         yv = y[val_idx]
         clf.info["val_ece_raw"] = expected_calibration_error(softmax(lv), yv)
         clf.temperature = fit_temperature(lv, yv)
         clf.info["val_ece_calibrated"] = expected_calibration_error(softmax(lv, clf.temperature), yv)
-    if checkpoint_path is not None:
+    if checkpoint_path is not None and ctx.is_rank0:
         # keeps the last epoch's training state, so a finished run can be extended with resume;
         # keep_training_state=False writes the model alone (a shipped checkpoint: ~4x smaller)
         clf.save(checkpoint_path, training_state=training_state if keep_training_state else None)

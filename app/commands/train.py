@@ -1,4 +1,9 @@
-"""`curlbot train`: train MTCNN (or any registered model) on a dataset and save a checkpoint."""
+"""`curlbot train`: train MTCNN (or any registered model) on a dataset and save a checkpoint.
+
+Several processes, one run: `torchrun --nproc_per_node N -m app.cli train ...` (or
+`python -m torch.distributed.run ...`) trains data-parallel (DistributedDataParallel; NCCL with one
+GPU per process, gloo on CPU); rank 0 alone validates, writes the checkpoint and prints.
+"""
 
 from __future__ import annotations
 
@@ -28,17 +33,27 @@ def config_from_args(args: argparse.Namespace):
 
 def _train(args: argparse.Namespace) -> int:
     from app.commands.dataset import load_recordings
+    from perception import distributed
     from perception.training import train
 
     cfg = config_from_args(args)
-    ds = load_recordings(args.data, cfg.modalities)
-    clf = train(ds, cfg, checkpoint_path=args.out, resume=args.resume, init_from=args.init_from,
-                progress=not args.quiet, keep_training_state=not args.slim)
+    ctx = distributed.init_from_env(None if args.backend == "auto" else args.backend)
+    try:
+        ds = load_recordings(args.data, cfg.modalities)
+        clf = train(ds, cfg, checkpoint_path=args.out, resume=args.resume, init_from=args.init_from,
+                    progress=not args.quiet, keep_training_state=not args.slim)
+        distributed.barrier(ctx)  # no rank exits before rank 0 has written the checkpoint
+    finally:
+        distributed.shutdown()
+    if not ctx.is_rank0:
+        return 0
     summary = {"checkpoint": args.out, "classes": clf.classes, "modalities": clf.modalities,
                "epochs_run": clf.info["epochs_run"], "best_epoch": clf.info["best_epoch"],
                "n_fit": clf.info["n_fit"], "n_val": clf.info["n_val"], "temperature": clf.temperature,
                "val_ece_raw": clf.info.get("val_ece_raw"), "val_ece_calibrated": clf.info.get("val_ece_calibrated"),
                "last": clf.info["history"][-1] if clf.info["history"] else None}
+    if ctx.active:
+        summary["distributed"] = {"world_size": ctx.world_size, "backend": ctx.backend}
     print(json.dumps(summary, indent=2))
     return 0
 
@@ -54,4 +69,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              "it can be fine-tuned with --init-from but not resumed)")
     parser.add_argument("--init-from", help="fine-tune from this pretrained checkpoint")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--backend", choices=["auto", "gloo", "nccl"], default="auto",
+                        help="process-group backend under torchrun (auto: nccl with CUDA, else gloo)")
     parser.set_defaults(func=_train)
