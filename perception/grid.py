@@ -49,7 +49,7 @@ from perception.training import TrainConfig, train
 from reasoning.errors import ConfigError, CurlbotError
 
 __all__ = ["EXECUTORS", "GridError", "Cell", "GridWork", "light_recordings", "make_cells", "run_cell",
-           "run_grid", "load_results", "pool_results", "RAY_INSTALL_HINT"]
+           "run_grid", "load_results", "pool_results", "require_ray", "private_ray_env", "RAY_INSTALL_HINT"]
 
 EXECUTORS = ("local", "pool", "ray")
 RAY_INSTALL_HINT = "pip install -e .[cluster]"
@@ -275,7 +275,7 @@ def _run_pool(work, todo, on_done, progress, jobs):
         _POOL_WORK = None
 
 
-def _private_ray_env() -> None:
+def private_ray_env() -> None:
     """A private one-machine cluster stays on 127.0.0.1 and sends no usage report.
 
     `RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0` is Ray's single-node switch (its node then binds to the
@@ -285,7 +285,7 @@ def _private_ray_env() -> None:
     os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
 
 
-def _import_ray():
+def require_ray():
     try:
         import ray
     except ImportError:
@@ -295,7 +295,7 @@ def _import_ray():
 
 
 def _run_ray(work, todo, on_done, progress, jobs, address, max_retries):
-    ray = _import_ray()
+    ray = require_ray()
     started = False
     if not ray.is_initialized():
         if address in (None, "local"):
@@ -342,8 +342,8 @@ def run_grid(work: GridWork, cells: Sequence[Cell], exp_dir: str | os.PathLike, 
         raise ConfigError(f"jobs = {jobs}; expected >= 1")
     if executor == "ray":
         if ray_address in (None, "local"):
-            _private_ray_env()
-        _import_ray()  # fail before any work
+            private_ray_env()
+        require_ray()  # fail before any work
     exp_dir = Path(exp_dir)
     (exp_dir / "cells").mkdir(parents=True, exist_ok=True)
     ids = [c.cell_id for c in cells]
