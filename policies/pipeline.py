@@ -13,6 +13,13 @@ surface, with the XELA-Sound tool's pad as the TCP; the shot stage rebuilds the 
 jaw centre as the TCP (the tool back on its stand) and a lane of the SAME surface (its true
 friction, which the planner never sees). Both are seeded from the run's seed.
 
+Two sensors (`PipelineConfig.sensor`), one downstream: "xela" (the default) is the above;
+"force" is a robot with only a 3-axis force sensor at the flange (seed 000): no handheld tool,
+so no locate/grasp/put back; the arm explores the lane's surface with Kerzel's pressure and
+lateral-motion HEPs (force feedback) and Kerzel's network gives the category probabilities
+(`policies.force_sensing`). From the probabilities on (physics, shot, measure) both branches
+run the same code below.
+
 A failure raises `StageError` naming the stage; the arm is stopped and the cell closed first,
 so an error never leaves anything moving.
 """
@@ -26,11 +33,20 @@ from typing import Callable
 
 import numpy as np
 
-from reasoning.errors import CurlbotError
+from reasoning.errors import ConfigError, CurlbotError
 
-__all__ = ["PipelineConfig", "PipelineReport", "StageError", "STAGES", "draw_surface", "run_pipeline"]
+__all__ = ["PipelineConfig", "PipelineReport", "StageError", "STAGES", "FORCE_STAGES", "stages_for",
+           "draw_surface", "run_pipeline"]
 
 STAGES = ("cell", "locate+grasp", "swipe", "classify", "put back", "physics", "shot", "measure")
+#: The force-sensor branch: the classifier is loaded and checked first (a wrong checkpoint is
+#: refused before anything moves), then the arm explores instead of swiping with the tool.
+FORCE_STAGES = ("classifier", "cell", "explore", "classify", "physics", "shot", "measure")
+
+
+def stages_for(sensor: str) -> tuple[str, ...]:
+    """The stage names of a sensor's pipeline, in order."""
+    return FORCE_STAGES if sensor == "force" else STAGES
 
 #: Colours of the delivered block a and the target block b (as `policies.curling` builds them).
 BLOCK_COLORS = {"a": (0.1, 0.3, 0.9), "b": (0.8, 0.1, 0.1)}
@@ -55,6 +71,9 @@ class PipelineConfig:
     """
 
     shot: str = "raise"
+    #: "xela": the handheld XELA-Sound tool and MTCNN; "force": only a 3-axis force sensor at
+    #: the flange, Kerzel's HEPs and network (`policies.force_sensing.SENSOR_HELP`)
+    sensor: str = "xela"
     surface: object = None     # a catalog name, a `robots.sim.surfaces.Surface`, or None: drawn
     seed: int = 0
     noise: bool = True
@@ -65,6 +84,8 @@ class PipelineConfig:
     max_swipes: int = 2
     calibration_path: str | None = None
     classifier_path: str | None = None
+    #: an already loaded classifier (benches, tests): used instead of loading `classifier_path`
+    classifier: object = None
     materials_path: str | None = None
     record_track: bool = True
     video: bool = False          #: keep lane-camera frames of the shot (40 ms of sim time apart)
@@ -99,7 +120,7 @@ class PipelineReport:
 
     def as_dict(self) -> dict:
         d = {k: v for k, v in asdict(self).items() if k not in ("shot_outcome", "sheet", "config", "frames")}
-        d["config"] = {k: v for k, v in vars(self.config).items() if k != "world_hook"}
+        d["config"] = {k: v for k, v in vars(self.config).items() if k not in ("world_hook", "classifier")}
         d["config"]["surface"] = self.surface.get("name")
         d["success"] = self.success
         return d
@@ -157,44 +178,30 @@ def _calibration(cell_world, cell_robot, path: Path, notes: list):
         return cal
 
 
-def run_pipeline(config: PipelineConfig | None = None,
-                 on_stage: Callable[[str, str], None] | None = None) -> PipelineReport:
-    """Run the main job in simulation; see the module docstring. `on_stage(name, "start"|"done")`
-    reports progress."""
+def _top_and_notes(classes: list, probs_all: list, cfg: PipelineConfig, notes: list, what: str) -> tuple[np.ndarray, int]:
+    probs = np.mean(probs_all, axis=0)
+    top = int(np.argmax(probs))
+    if probs[top] < cfg.min_confidence:
+        notes.append(f"classification stayed uncertain (top {probs[top]:.2f} after {len(probs_all)} {what}); "
+                     "planning on the whole class mixture, which widens the friction spread the decision "
+                     "allows for")
+    return probs, top
+
+
+def _perceive_xela(cfg: PipelineConfig, report: PipelineReport, stage: _Stages, state: dict,
+                   cleanup: Callable[[], None]) -> tuple[list, np.ndarray]:
+    """Camera -> grasp the XELA-Sound tool -> swipe(s) -> MTCNN -> put the tool back."""
     from perception.shipped import load_default_classifier
     from policies.cell import SimCell, apply_surface, sim_site
-    from policies.curling import (NoiseModel, arm_limits_for, execute_shot, refine_release,
-                                  sheet_for_world)
+    from policies.force_sensing import check_classifier_for, checkpoint_kind
     from policies.locate import place_tool
-    from policies.outcome import lane_camera, measure_blocks
     from policies.record import RecordConfig, SwipeSite, record_swipe
-    from reasoning.decision import choose_release, mixture_belief
-    from reasoning.properties import load_table
-    from reasoning.shots import success as shot_success
     from robots.model import cache_dir
     from robots.sim.world import World
     from robots.sim_ur5 import SimUR5
 
-    cfg = config or PipelineConfig()
-    report = PipelineReport(config=cfg)
     notes = report.notes
-    state: dict = {}
 
-    def cleanup() -> None:
-        robot = state.get("robot")
-        if robot is not None:
-            try:
-                robot.stop()
-            except Exception:      # noqa: BLE001 - stopping must never mask the original error
-                pass
-        cell = state.pop("cell", None)
-        if cell is not None:
-            cell.close()
-
-    stage = _Stages(report, on_stage, cleanup)
-    table = stage("cell", lambda: load_table(cfg.materials_path))
-
-    # ---------------------------------------------------------------- the recording cell
     def build_cell():
         surface = draw_surface(cfg.surface, cfg.seed)
         world = World(seed=cfg.seed)
@@ -206,15 +213,27 @@ def run_pipeline(config: PipelineConfig | None = None,
         apply_surface(cell.world, surface)
         if cfg.world_hook is not None:
             cfg.world_hook(world)
-        report.surface = {"name": surface.name, "category": surface.category,
-                          "mu_true": float(surface.mu_kinetic), "source": "simulation truth"}
+        report.surface = _surface_report(surface)
         return cell
 
+    def check_kind():
+        """A Kerzel checkpoint given to this branch is a mismatch: said plainly, before anything moves."""
+        if cfg.classifier is not None:
+            kind, where, mods = ("kerzel" if hasattr(cfg.classifier, "scaler") else "mtcnn", "(given object)",
+                                 cfg.classifier.modalities)
+        else:
+            kind, head = checkpoint_kind(cfg.classifier_path)
+            where, mods = str(cfg.classifier_path), head["modalities"]
+        check_classifier_for("xela", kind, where, mods)
+
+    if cfg.classifier is not None or cfg.classifier_path:
+        stage("classifier", check_kind)
     cell = stage("cell", build_cell)
     surface = state["surface"]
     grasp = stage("locate+grasp", lambda: cell.grasp())
 
-    classifier = stage("classify", lambda: load_default_classifier(cfg.classifier_path))
+    classifier = stage("classify", lambda: cfg.classifier if cfg.classifier is not None
+                       else load_default_classifier(cfg.classifier_path))
     rec_cfg = RecordConfig(modalities=tuple(classifier.modalities))
     site0 = sim_site(cell.world, cell.robot)
     probs_all: list[np.ndarray] = []
@@ -242,21 +261,146 @@ def run_pipeline(config: PipelineConfig | None = None,
         notes.append(f"low confidence ({probs.max():.2f} < {cfg.min_confidence:.2f}) after swipe "
                      f"{k + 1}: swiping again beside the first track")
     classes = list(classifier.classes)
-    top = int(np.argmax(probs))
-    if probs[top] < cfg.min_confidence:
-        notes.append(f"classification stayed uncertain (top {probs[top]:.2f}); planning on the whole "
-                     "class mixture, which widens the friction spread the decision allows for")
+    probs, top = _top_and_notes(classes, probs_all, cfg, notes, "swipe(s)")
     report.perception = {
+        "sensor": "xela", "sensor_description": "handheld XELA-Sound tool (tactile pad + microphone)",
+        "classifier": "mtcnn",
         "predicted": classes[top], "probability": float(probs[top]),
         "probabilities": {c: float(v) for c, v in zip(classes, probs)},
         "correct": classes[top] == surface.category, "swipes": swipes,
-        "model": str(classifier_path_of(cfg)),
+        "model": "(given object)" if cfg.classifier is not None else str(classifier_path_of(cfg)),
     }
 
     stage("put back", lambda: place_tool(cell.robot, grasp.T_base_pad))
     cleanup()
+    return classes, probs
+
+
+def _perceive_force(cfg: PipelineConfig, report: PipelineReport, stage: _Stages, state: dict,
+                    cleanup: Callable[[], None]) -> tuple[object, list, np.ndarray]:
+    """Force sensor only (seed 000): material table and Kerzel network loaded and checked ->
+    cell with the sensor mounted -> pressure + lateral HEPs on the lane's surface -> class
+    probabilities. No tool, no camera. Returns (table, classes, probabilities)."""
+    from reasoning.properties import load_table
+    from policies.cell import SimCell
+    from policies.explore import ExploreConfig, prepare_sim_sample
+    from policies.force_sensing import (DEFAULT_FORCE_CHECKPOINT, SENSOR_HELP, blind, check_classifier_for,
+                                        check_exploration, explore_lane_surface, load_force_classifier,
+                                        mount_sensor, trained_materials)
+    from robots.sim.world import World
+    from robots.sim_ur5 import SimUR5
+
+    notes = report.notes
+    xcfg = ExploreConfig()
+
+    def load():
+        table = load_table(cfg.materials_path)
+        if cfg.classifier is not None:
+            clf = cfg.classifier
+            check_classifier_for("force", "kerzel" if hasattr(clf, "scaler") else "mtcnn", "(given object)",
+                                 clf.modalities)
+            unknown = sorted(set(clf.classes) - set(table.names))
+            if unknown:
+                raise ConfigError(f"the given classifier predicts {unknown}; the physics knows {sorted(table.names)}")
+            return table, clf
+        return table, load_force_classifier(cfg.classifier_path, classes=table.names)
+
+    table, classifier = stage("classifier", load)
+
+    def build_cell():
+        surface = draw_surface(cfg.surface, cfg.seed)
+        world = World(seed=cfg.seed)
+        robot = SimUR5(world)
+        state.update(cell=SimCell(world, robot, None), robot=robot, surface=surface)
+        mount_sensor(robot)
+        prepare_sim_sample(world, surface, xcfg)   # the patch feels like the lane's surface
+        if cfg.world_hook is not None:
+            cfg.world_hook(world)
+        report.surface = _surface_report(surface)
+        return state["cell"]
+
+    cell = stage("cell", build_cell)
+    surface = state["surface"]
+    probs_all: list[np.ndarray] = []
+    explorations: list[dict] = []
+    for k in range(cfg.max_swipes):
+        def explore(k=k):
+            rec = explore_lane_surface(cell.robot, cell.world, surface, cfg.seed * 101 + 10 * k, k=k, config=xcfg)
+            return blind(check_exploration(rec, k))
+
+        rec = stage("explore", explore)
+        fn = rec.signals["force_norm"].data
+        explorations.append({"compliance_n_per_s": float(rec.extra["compliance_n_per_s"]),
+                             "pre_slide_force_n": float(rec.extra["pre_slide_force_n"]),
+                             "force_norm_mean_n": float(np.mean(fn)), "samples": int(len(fn))})
+        p = stage("classify", lambda rec=rec: classifier.predict_proba([rec])[0])
+        probs_all.append(np.asarray(p, float))
+        probs = np.mean(probs_all, axis=0)
+        if probs.max() >= cfg.min_confidence or k + 1 == cfg.max_swipes:
+            break
+        notes.append(f"low confidence ({probs.max():.2f} < {cfg.min_confidence:.2f}) after exploration "
+                     f"{k + 1}: exploring again 6 cm beside it")
+    cleanup()
+    classes = list(classifier.classes)
+    probs, top = _top_and_notes(classes, probs_all, cfg, notes, "exploration(s)")
+    seen = trained_materials(classifier)
+    report.perception = {
+        "sensor": "force", "sensor_description": SENSOR_HELP["force"], "classifier": "kerzel",
+        "predicted": classes[top], "probability": float(probs[top]),
+        "probabilities": {c: float(v) for c, v in zip(classes, probs)},
+        "correct": classes[top] == surface.category, "explorations": explorations,
+        "material_in_training": (surface.name in seen) if seen else None,
+        "model": "(given object)" if cfg.classifier is not None else str(cfg.classifier_path or
+                                                                         DEFAULT_FORCE_CHECKPOINT),
+    }
+    return table, classes, probs
+
+
+def _surface_report(surface) -> dict:
+    return {"name": surface.name, "category": surface.category, "mu_true": float(surface.mu_kinetic),
+            "source": "simulation truth"}
+
+
+def run_pipeline(config: PipelineConfig | None = None,
+                 on_stage: Callable[[str, str], None] | None = None) -> PipelineReport:
+    """Run the main job in simulation; see the module docstring. `on_stage(name, "start"|"done")`
+    reports progress."""
+    from policies.curling import (NoiseModel, arm_limits_for, execute_shot, refine_release,
+                                  sheet_for_world)
+    from policies.force_sensing import SENSORS
+    from policies.outcome import lane_camera, measure_blocks
+    from reasoning.decision import choose_release, mixture_belief
+    from reasoning.properties import load_table
+    from reasoning.shots import success as shot_success
+
+    cfg = config or PipelineConfig()
+    report = PipelineReport(config=cfg)
+    notes = report.notes
+    state: dict = {}
+
+    def cleanup() -> None:
+        robot = state.get("robot")
+        if robot is not None:
+            try:
+                robot.stop()
+            except Exception:      # noqa: BLE001 - stopping must never mask the original error
+                pass
+        cell = state.pop("cell", None)
+        if cell is not None:
+            cell.close()
+
+    stage = _Stages(report, on_stage, cleanup)
+    if cfg.sensor not in SENSORS:
+        raise StageError(stages_for(cfg.sensor)[0], ConfigError(
+            f"sensor {cfg.sensor!r}; expected one of {list(SENSORS)}"))
+    if cfg.sensor == "force":
+        table, classes, probs = _perceive_force(cfg, report, stage, state, cleanup)
+    else:
+        table = stage("cell", lambda: load_table(cfg.materials_path))
+        classes, probs = _perceive_xela(cfg, report, stage, state, cleanup)
     if cfg.perceive_only:
         return report
+    surface = state["surface"]
 
     # ---------------------------------------------------------------- physics and decision
     def decide():

@@ -7,6 +7,11 @@ mixture (reasoning/materials.toml); the release (x_r, v_r) that maximises P(succ
 by simulated rollouts; the tool goes back, the arm grasps the block and shoots; the lane camera
 measures where the blocks stopped. Stage by stage progress on stderr; a failure names its stage.
 
+With --sensor force the robot has only a 3-axis force sensor at the flange (seed 000): no tool
+to locate or grasp; the arm explores the lane's surface with Kerzel's pressure and lateral-motion
+HEPs (force feedback) and Kerzel's network (perception/weights/kerzel_sim_force.pt, or
+--classifier) gives the class probabilities; physics, shot and camera measurement are the same.
+
 With --material CLASS the perception stages are skipped and that class is used as given.
 Outputs: the report (--json for machines) and a top-view PNG of the shot (--plot).
 """
@@ -47,8 +52,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="skip perception and use this material class (wood, biodegradable, "
                              "polymers, ceramics, glasses, stones, metals, composites); default: "
                              "perceive it (camera, swipe, MTCNN)")
+    parser.add_argument("--sensor", choices=["xela", "force"], default="xela",
+                        help="xela: the handheld XELA-Sound tool (camera locate, grasp, swipes, MTCNN; "
+                             "default); force: a robot with only a 3-axis force sensor at the flange: "
+                             "Kerzel's pressure + lateral HEPs and network")
     parser.add_argument("--classifier", metavar="PT",
-                        help="classifier checkpoint (default: the shipped perception/weights model)")
+                        help="classifier checkpoint, either kind (an MTCNN for --sensor xela, a Kerzel "
+                             "network for --sensor force; the other kind is refused). Default: the "
+                             "shipped perception/weights/mtcnn_sim_sfn.pt or kerzel_sim_force.pt")
     parser.add_argument("--calibration", metavar="JSON",
                         help="camera calibration file (default: made once in simulation and cached)")
     parser.add_argument("--min-confidence", type=float, default=0.6, metavar="P",
@@ -89,6 +100,11 @@ def pick_surface(name: str | None, category: str | None, seed: int):
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.robot == "ur5" and args.sensor == "force":
+        from reasoning.errors import CurlbotError
+        raise CurlbotError("--sensor force with --robot ur5: the real force-only cell (an OptoForce driver "
+                           "and its flange mount) is not integrated; nothing was sent to the robot. Run "
+                           "--sensor force in simulation (--robot sim)")
     if args.robot == "ur5":
         return run_real(args)
     if args.material is None:
@@ -102,9 +118,9 @@ def run_main_job(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
 
-    from policies.pipeline import STAGES, PipelineConfig, run_pipeline
+    from policies.pipeline import PipelineConfig, run_pipeline, stages_for
 
-    cfg = PipelineConfig(shot=args.shot, surface=args.surface, seed=args.seed,
+    cfg = PipelineConfig(shot=args.shot, sensor=args.sensor, surface=args.surface, seed=args.seed,
                          noise=not args.no_noise, refine=not args.analytic, mode=args.mode,
                          target_distance_m=args.target_distance, min_confidence=args.min_confidence,
                          calibration_path=args.calibration, classifier_path=args.classifier,
@@ -112,14 +128,14 @@ def run_main_job(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
 
     started: set[str] = set()
+    STAGES = stages_for(args.sensor)
 
     def progress(name: str, what: str) -> None:
         if what == "start":
-            k = STAGES.index(name) + 1 if name in STAGES else 0
             again = " (again)" if name in started else ""
             started.add(name)
-            print(f"[{time.perf_counter() - t0:5.1f} s] stage {k}/{len(STAGES)}: {name}{again}",
-                  file=sys.stderr, flush=True)
+            where = f"stage {STAGES.index(name) + 1}/{len(STAGES)}" if name in STAGES else "check"
+            print(f"[{time.perf_counter() - t0:5.1f} s] {where}: {name}{again}", file=sys.stderr, flush=True)
 
     report = run_pipeline(cfg, on_stage=progress)
     d = report.as_dict()
@@ -143,8 +159,12 @@ def run_main_job(args: argparse.Namespace) -> int:
 def _print_main(d: dict) -> None:
     s, pr, ph, pl, o, t = d["surface"], d["perception"], d["physics"], d["plan"], d["outcome"], d["truth"]
     print(f"surface (simulation truth): {s['name']} ({s['category']}, mu {s['mu_true']:.3f})")
+    if pr.get("sensor") == "force":
+        how = f"{len(pr['explorations'])} pressure + lateral exploration(s), Kerzel network"
+    else:
+        how = f"{len(pr['swipes'])} swipe(s), MTCNN"
     print(f"perceived: {pr['predicted']} p={pr['probability']:.2f} "
-          f"({'correct' if pr['correct'] else 'WRONG'}; {len(pr['swipes'])} swipe(s))")
+          f"({'correct' if pr['correct'] else 'WRONG'}; {how}; model {pr['model']})")
     print(f"friction used: mu {ph['mu_mean']:.3f} +- {ph['mu_std']:.3f} (alpha {ph['alpha']:.2f})")
     print(f"plan: release at x_r = {pl['x_r_m']:.4f} m with v_r = {pl['v_r_mps']:.4f} m/s "
           f"(analytic {pl['analytic_v_r_mps']:.4f}); predicted P(success) {pl['p_success']:.2f}, "

@@ -1,0 +1,57 @@
+"""`curlbot train-force`: (re)build the Kerzel network the force-sensor pipeline ships with.
+
+    curlbot train-force --seed 0 --out perception/weights/kerzel_sim_force.pt
+
+The recipe of `perception/weights/kerzel_sim_force.pt` (`policies.force_sensing`): bulk
+explorations (pressure + lateral HEPs, `policies.explore.generate`) of the 52 catalog surfaces
+and Kerzel's 32 (6 each) and of 24 materials drawn from each category's prior (3 each); labels
+= the eight surface categories the physics knows; Kerzel's network (seed 000, Sec. III) trained
+with `perception/configs/kerzel_fast.toml` (SGD + Nesterov, batch 40, early stopping on the
+10 % validation share). Saved slim (the model alone, ~0.5 MB). `--evaluate` then measures it on
+fresh explorations: bulk and arm, seen and never-seen materials, and writes the JSON next to
+the checkpoint. About 40 s (+ ~70 s with --evaluate) on one core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "train-force", help="build the Kerzel network of the force-sensor pipeline (curl --sensor force)",
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", default="perception/weights/kerzel_sim_force.pt",
+                        help="checkpoint path (default: %(default)s, the shipped one)")
+    parser.add_argument("--seed", type=int, default=0, help="data, split and training seed (default 0)")
+    parser.add_argument("--config", default="kerzel_fast", help="Kerzel config (default: %(default)s)")
+    parser.add_argument("--evaluate", action="store_true",
+                        help="measure it on fresh bulk and arm explorations (seen / unseen) and write "
+                             "the JSON metadata next to the checkpoint")
+    parser.add_argument("--eval-seed", type=int, default=7, help="seed of the evaluation explorations (default 7)")
+    parser.add_argument("--json", action="store_true", help="print the result as JSON")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from policies.force_sensing import build_force_classifier, evaluate_force_classifier, write_metadata
+
+    kc, info = build_force_classifier(args.out, seed=args.seed, config=args.config)
+    out = {"checkpoint": args.out, "size_bytes": Path(args.out).stat().st_size, **info}
+    out.pop("trained_materials")
+    if args.evaluate:
+        out["evaluation"] = evaluate_force_classifier(kc, seed=args.eval_seed)
+        write_metadata(out, Path(args.out).with_suffix(".json"))
+    if args.json:
+        print(json.dumps(out, indent=2, default=float))
+    else:
+        print(f"saved {args.out} ({out['size_bytes'] / 1e6:.2f} MB): {info['explorations']} explorations, "
+              f"{info['epochs_run']} epochs (best {info['best_epoch']}), split test accuracy "
+              f"{100 * info['split_test_accuracy']:.1f} %")
+        for k, v in out.get("evaluation", {}).items():
+            if isinstance(v, float):
+                print(f"  {k}: {v:.3f}")
+    return 0
