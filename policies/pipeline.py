@@ -65,9 +65,9 @@ class PipelineConfig:
     """What the main job does. Lengths [m]; probabilities [-].
 
     min_confidence: below this top-class probability after a swipe, the pipeline swipes again
-        (up to `max_swipes`, 4 cm beside the previous track) and averages the probabilities;
-        if still below, it keeps the whole class mixture (the decision then widens its margin
-        over the friction spread) and says so.
+        (up to `max_swipes`, 8 cm beside the previous track; with sensor="force" it explores
+        again, 6 cm beside) and averages the probabilities; if still below, it keeps the whole
+        class mixture (the decision then widens its margin over the friction spread) and says so.
     """
 
     shot: str = "raise"

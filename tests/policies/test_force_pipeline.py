@@ -135,3 +135,43 @@ def test_the_shipped_force_classifier_knows_the_eight_categories_and_its_trainin
     # the bench's never-seen materials are not in it
     assert not {d.name for c in S.CATEGORIES for d in S.draw_unseen(c, 3, 1001)} & seen
     assert kc.clf.info["force_pipeline"]["recipe"] == F.RECIPE
+
+
+def _closed(world) -> bool:
+    import pybullet as p
+    return not p.isConnected(physicsClientId=world.client) or world._closed
+
+
+def test_a_sample_out_of_reach_of_the_pressure_hep_is_an_explore_stage_error(tiny):
+    import pybullet as p
+
+    worlds = []
+
+    def sink(world):     # the patch is 5 cm lower than the cell's survey says
+        worlds.append(world)
+        pos, orn = p.getBasePositionAndOrientation(world.patch_id, physicsClientId=world.client)
+        p.resetBasePositionAndOrientation(world.patch_id, (pos[0], pos[1], pos[2] - 0.05), orn,
+                                          physicsClientId=world.client)
+
+    with pytest.raises(StageError, match="stage 'explore' failed: pressure HEP .* without reaching 0.625 N") as exc:
+        run_pipeline(PipelineConfig(sensor="force", surface=SURFACE, seed=SEED, classifier_path=str(tiny),
+                                    world_hook=sink))
+    assert exc.value.stage == "explore" and _closed(worlds[0])
+
+
+def test_a_force_sensor_returning_nan_is_refused_before_classification(tiny, monkeypatch):
+    import policies.explore as E
+
+    real, worlds = E.lateral_streams, []
+
+    def broken(*a, **kw):
+        out = real(*a, **kw)
+        out.streams["force_norm"].data[150] = np.nan
+        return out
+
+    monkeypatch.setattr(E, "lateral_streams", broken)
+    spy = Spy(KerzelClassifier.load(tiny))
+    with pytest.raises(StageError, match="stage 'explore' failed: .*NaN/inf samples") as exc:
+        run_pipeline(PipelineConfig(sensor="force", surface=SURFACE, seed=SEED, classifier=spy,
+                                    world_hook=worlds.append))
+    assert exc.value.stage == "explore" and _closed(worlds[0]) and spy.seen == []
