@@ -299,8 +299,8 @@ def _run_ray(work, todo, on_done, progress, jobs, address, max_retries):
     started = False
     if not ray.is_initialized():
         if address in (None, "local"):
-            ray.init(num_cpus=max(1, jobs), include_dashboard=False, log_to_driver=False,
-                     _node_ip_address="127.0.0.1")
+            # address="local": always a new cluster, never one found running on this machine
+            ray.init(address="local", num_cpus=max(1, jobs), include_dashboard=False, log_to_driver=False)
         else:
             ray.init(address=address, log_to_driver=False)
         started = True

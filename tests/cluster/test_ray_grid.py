@@ -19,7 +19,7 @@ EPOCHS = 15  # cells of ~0.2 s, so a worker is caught mid-cell
 @pytest.fixture(scope="module")
 def ray_cluster():
     """A private Ray head on 127.0.0.1 with 2 CPUs; shut down (every Ray process ends) after the module."""
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     node = ray.nodes()[0]
     yield node
     ray.shutdown()
