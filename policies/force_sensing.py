@@ -166,6 +166,12 @@ def explore_lane_surface(robot, world, surface, seed: int, k: int = 0, config=No
 
     cfg = config or ExploreConfig()
     T_above, T_start = exploration_poses(world, robot, k, cfg)
+    # The simulated patch is perfectly flat; a real sample's local height at the contact point
+    # is not (`height_sigma_m`, as the bulk path draws it), which moves the moment of contact
+    # within a 10 ms sample period: without it every arm press would land on the same sample.
+    rng = np.random.default_rng([int(seed), 13])
+    dz = float(np.clip(rng.normal(0.0, cfg.height_sigma_m), -0.8 * cfg.gap_m, 0.8 * cfg.gap_m))
+    T_above[2, 3] += dz
     pr = pressure_arm(robot, surface, T_above, seed=int(seed), config=cfg)
     lat = lateral_arm(robot, surface, T_start, seed=int(seed) + 1, config=cfg, feedback=True)
     extra = {**lat.extra, **{key: v for key, v in pr.extra.items() if key != "procedure"}, "procedure": "both"}

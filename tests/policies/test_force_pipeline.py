@@ -56,9 +56,12 @@ def test_force_branch_runs_end_to_end_and_the_lane_camera_measures_the_shot(run_
     assert set(rep.timings_s) <= set(FORCE_STAGES) and "explore" in rep.timings_s
     assert not {"locate+grasp", "swipe", "put back"} & set(rep.timings_s)
     assert 1 <= len(pr["explorations"]) <= 2
+    bulk = [r.extra["compliance_n_per_s"] for r in generate([S.get_surface(SURFACE)], 20, 0, procedure="pressure",
+                                                             progress=False)]
     for e in pr["explorations"]:
-        # 0.625 N threshold, 11 mm dome (~4.8 kN/m) in series with the board: 6 samples at 100 Hz
-        assert e["compliance_n_per_s"] == pytest.approx(0.625 / 0.06, rel=0.15)
+        # 0.625 N threshold, 11 mm dome (~4.8 kN/m) in series with the board: 6-7 samples at 100 Hz
+        assert 0.625 / 0.075 <= e["compliance_n_per_s"] <= 0.625 / 0.055
+        assert min(bulk) <= e["compliance_n_per_s"] <= max(bulk)
         assert e["samples"] == 300 and e["pre_slide_force_n"] == pytest.approx(0.625, rel=0.10)
     p = np.array(list(pr["probabilities"].values()))
     assert sorted(pr["probabilities"]) == list(CATEGORIES) and p.sum() == pytest.approx(1.0, abs=1e-5)
