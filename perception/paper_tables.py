@@ -19,6 +19,7 @@ PDF extraction); `pattern_notes` compares our tables with them and says where th
 from __future__ import annotations
 
 import dataclasses
+import tempfile
 import time
 import tomllib
 from dataclasses import dataclass, field
@@ -28,13 +29,13 @@ from typing import Any, Sequence
 import numpy as np
 import torch
 import torch.nn as nn
-from tqdm import tqdm
 
 from perception import models
-from perception.evaluation import Split, cross_validate, plot_confusion
+from perception.evaluation import Split, plot_confusion
 from perception.features import FeatureConfig
+from perception.grid import GridWork, light_recordings, load_results, make_cells, pool_results, run_grid
 from perception.recording import Recording
-from perception.training import CONFIG_DIR, TrainConfig, compute_features
+from perception.training import CONFIG_DIR, TrainConfig, compute_features, labels_of
 from perception.models.mtcnn import conv_flops
 from reasoning.errors import ConfigError
 
@@ -86,6 +87,7 @@ class GridConfig:
     tables: dict[str, dict[str, list]]
     seed: int = 0
     flops_frames: int = 100
+    repeats: int = 1  # training seeds seed, seed + 1, ...: accuracies are their mean
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -117,7 +119,7 @@ def load_grid(name_or_path: str | Path = "paper_tables") -> GridConfig:
             raise ConfigError(f"grid {p}, {tname}: methods {bad} not defined; defined: {sorted(d['methods'])}")
     TrainConfig.from_dict(dict(d["train"]))  # fail early on a bad key
     return GridConfig(p.stem, d.get("description", ""), d.get("data", {}), d["train"], feats, d["methods"],
-                      d["tables"], int(d.get("seed", 0)), int(d.get("flops_frames", 100)))
+                      d["tables"], int(d.get("seed", 0)), int(d.get("flops_frames", 100)), int(d.get("repeats", 1)))
 
 
 def method_config(grid: GridConfig, method: str, modalities: Sequence[str]) -> TrainConfig:
@@ -138,18 +140,21 @@ def count_params(model: nn.Module) -> int:
 count_flops = conv_flops
 
 
-def _merge(cache: dict, fname: str, modalities: Sequence[str], n: int) -> list[dict[str, np.ndarray]]:
-    return [{m: cache[(fname, m)][i][m] for m in modalities} for i in range(n)]
-
-
 def run_tables(recordings: Sequence[Recording], grid: GridConfig, splits: Sequence[Split],
                tables: Sequence[str] | None = None, methods: Sequence[str] | None = None,
-               confusion_dir: str | Path | None = None, progress: bool = True, jobs: int = 1) -> dict:
+               confusion_dir: str | Path | None = None, progress: bool = True, jobs: int = 1,
+               executor: str | None = None, exp_dir: str | Path | None = None, ray_address: str | None = None,
+               checkpoints: bool = False, max_retries: int = 3) -> dict:
     """Every requested table of `grid` on `recordings` with `splits`; accuracies in %.
 
-    `jobs` > 1 runs the cells in forked worker processes.
+    The grid runs as one cell per (method, modality set, fold) (`perception.grid`): `executor`
+    "local" (in order), "pool" (`jobs` forked processes; the default when `jobs` > 1) or "ray"
+    (`ray_address`: "local", "auto" or "HOST:PORT"). Each cell's result (and with `checkpoints`,
+    its model) is written under `exp_dir`; cells already there are not rerun (resume). Without
+    `exp_dir` a temporary directory is used and removed. The tables are read from the result
+    files only, so they are the same whichever executor ran them.
     Returns {"tables": {table: {"methods": [...], "modsets": [...], "acc": {method: {modset: pct}}}},
-    "cost": {method: {"params", "flops"}}, "confusion": {...}, "seconds": {...}}.
+    "cost": {method: {"params", "flops"}}, "confusion": {...}, "cell_seconds": {...}, "grid": {...}}.
     """
     recordings = list(recordings)
     have = set(recordings[0].signals)
@@ -171,28 +176,45 @@ def run_tables(recordings: Sequence[Recording], grid: GridConfig, splits: Sequen
         fname = grid.methods[meth]["features"]
         for m in ms:
             if (fname, m) not in cache:
-                cache[(fname, m)] = compute_features(recordings, [m], grid.features[fname], progress=False)
-    done: dict[tuple[str, tuple[str, ...]], dict] = {}
+                cache[(fname, m)] = [f[m] for f in compute_features(recordings, [m], grid.features[fname], progress=False)]
     out = {"tables": {}, "cost": {}, "confusion": {}, "cell_seconds": {},
            "feature_cpu_seconds": round(time.process_time() - c_feat, 1)}
     for t in tables:
         out["tables"][t] = {"title": TABLE_TITLES[t], "methods": [], "modsets": [], "acc": {}}
     unique = list(dict.fromkeys((meth, ms) for _, meth, ms in cells))
-    global _WORK
-    _WORK = (recordings, grid, splits, cache)
-    if jobs > 1 and len(unique) > 1:
-        import multiprocessing as mp
-
-        # forked workers share the feature cache copy-on-write; one torch thread each
-        with mp.get_context("fork").Pool(min(jobs, len(unique))) as pool:
-            it = pool.imap(_run_cell, unique)
-            for key, (res, secs) in zip(unique, tqdm(it, total=len(unique), desc="paper tables", disable=not progress)):
-                done[key] = res
-                out["cell_seconds"][f"{key[0]}:{label_of(key[1])}"] = secs
-    else:
-        for key in tqdm(unique, desc="paper tables", disable=not progress):
-            done[key], out["cell_seconds"][f"{key[0]}:{label_of(key[1])}"] = _run_cell(key)
-    _WORK = None
+    labels = labels_of(recordings, grid.train.get("label", "category"))
+    classes = sorted(set(labels))
+    work = GridWork(light_recordings(recordings), cache, {m: grid.methods[m]["features"] for m, _ in unique},
+                    {(m, ms): method_config(grid, m, ms) for m, ms in unique}, {s.name: s for s in splits},
+                    classes, checkpoints=checkpoints)
+    if grid.repeats < 1:
+        raise ConfigError(f"grid {grid.name}: repeats = {grid.repeats}; expected >= 1")
+    seeds = tuple(grid.seed + r for r in range(grid.repeats))
+    grid_cells = make_cells(work, unique, seeds)
+    executor = executor or ("pool" if jobs > 1 else "local")
+    tmp = None
+    if exp_dir is None:
+        tmp = tempfile.TemporaryDirectory(prefix="curlbot_grid_")
+        exp_dir = tmp.name
+    try:
+        before = len(load_results(exp_dir, grid_cells))
+        t0 = time.perf_counter()
+        results = run_grid(work, grid_cells, exp_dir, executor=executor, jobs=jobs, ray_address=ray_address,
+                           progress=progress, max_retries=max_retries)
+        wall = time.perf_counter() - t0
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+    out["grid"] = {"executor": executor, "cells": len(grid_cells), "resumed": before,
+                   "ran": len(grid_cells) - before, "wall_seconds": round(wall, 2),
+                   "exp_dir": None if tmp is not None else str(exp_dir)}
+    y = [classes.index(l) for l in labels]
+    done: dict[tuple[str, tuple[str, ...]], dict] = {}
+    for key in unique:
+        rs = [results[c.cell_id] for c in grid_cells if c.pair == key]
+        done[key] = pool_results(rs, classes, y, [s.name for s in splits], seeds)
+        out["cell_seconds"][f"{key[0]}:{label_of(key[1])}"] = {
+            k: round(sum(r["seconds"][k] for r in rs), 2) for k in ("wall", "cpu")}
     for t, meth, ms in cells:
         key = (meth, ms)
         res = done[key]
@@ -212,33 +234,16 @@ def run_tables(recordings: Sequence[Recording], grid: GridConfig, splits: Sequen
     if "table2" in tables and "sound" in have:
         for meth in out["tables"]["table2"]["methods"]:
             out["cost"][meth] = _cost(grid, meth, cache, recordings)
-    labels = [r.category for r in recordings]
     out["majority_pct"] = round(100.0 * max(labels.count(c) for c in set(labels)) / len(labels), 2)
     return out
-
-
-_WORK: tuple | None = None
-
-
-def _run_cell(key: tuple[str, tuple[str, ...]]) -> tuple[dict, dict]:
-    """Cross-validate one (method, modality set) on the module's work set; (result, {wall, cpu} seconds)."""
-    recordings, grid, splits, cache = _WORK
-    meth, ms = key
-    torch.set_num_threads(int(grid.train.get("num_threads", 1)))
-    cfg = method_config(grid, meth, ms)
-    feats = _merge(cache, grid.methods[meth]["features"], ms, len(recordings))
-    t0, c0 = time.perf_counter(), time.process_time()
-    res = cross_validate(recordings, cfg, splits, seeds=(grid.seed,), features=feats, progress=False)
-    # wall and CPU time: the CPU seconds extrapolate honestly on a machine shared with other jobs
-    return res, {"wall": round(time.perf_counter() - t0, 2), "cpu": round(time.process_time() - c0, 2)}
 
 
 def _cost(grid: GridConfig, meth: str, cache: dict, recordings: Sequence[Recording]) -> dict:
     """Parameters and FLOPs of `meth` for one sound input of `flops_frames` frames (8 classes)."""
     fname = grid.methods[meth]["features"]
     if (fname, "sound") not in cache:
-        cache[(fname, "sound")] = compute_features(recordings[:1], ["sound"], grid.features[fname])
-    f = cache[(fname, "sound")][0]["sound"][: grid.flops_frames]
+        cache[(fname, "sound")] = [f["sound"] for f in compute_features(recordings[:1], ["sound"], grid.features[fname])]
+    f = cache[(fname, "sound")][0][: grid.flops_frames]
     cfg = method_config(grid, meth, ["sound"])
     torch.manual_seed(0)
     model = models.build(cfg.model, ["sound"], {"sound": f.shape[1]}, 8, **cfg.model_params)

@@ -12,6 +12,11 @@ and tactile-only combinations, by unknown-material k-fold cross-validation on on
   unimodal sound row of Tables II and III on real data), 3 material folds (its categories
   have <= 3 materials; a category with fewer than k is training-only, as the paper's Glasses).
 
+Each (method, modality set, fold) is one cell of `perception.grid`: `--jobs N` runs them on N
+forked processes, `--ray auto|HOST:PORT|local` on a Ray cluster (`pip install -e .[cluster]`).
+With `--exp-dir DIR` every cell's result is kept in DIR/cells; `--resume` continues a grid that
+was interrupted or lost a worker (only the missing cells run) and the tables come out the same.
+
 `--tiny` (CI): grid `paper_tables_ci` (3 categories x 3 materials x 2 takes, 3 folds, 1-2 epochs,
 micro widths): every table present in about a minute, accuracies meaningless.
 """
@@ -44,6 +49,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out-dir", default="/tmp/curlbot_paper_tables", help="confusion PNGs go here (default: %(default)s)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads per worker (default: %(default)s)")
     parser.add_argument("--jobs", type=int, default=1, help="cells trained in parallel forked workers (default: %(default)s)")
+    parser.add_argument("--ray", default=None, metavar="ADDRESS",
+                        help="run the cells on Ray: 'auto' (the running cluster), HOST:PORT, or 'local' (a private "
+                             "cluster on 127.0.0.1 with --jobs CPUs); needs pip install -e .[cluster]")
+    parser.add_argument("--exp-dir", default=None,
+                        help="keep every cell's result (and with --checkpoints its model) here (default: a temp dir)")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue the grid in --exp-dir: finished cells are read, only missing ones run")
+    parser.add_argument("--checkpoints", action="store_true", help="also write each cell's trained model")
+    parser.add_argument("--repeats", type=int, default=None,
+                        help="training seeds per cell (default: the grid's, 1); accuracies are their mean")
     parser.add_argument("--progress", action="store_true", help="show progress bars")
 
 
@@ -79,11 +94,29 @@ def run(args: argparse.Namespace) -> dict:
     from app.commands.dataset import load_recordings
     from perception.evaluation import unknown_material_folds
     from perception.paper_tables import PAPER, load_grid, pattern_notes, run_tables, to_markdown
+    from reasoning.errors import ConfigError
 
+    exp_dir, resume = getattr(args, "exp_dir", None), getattr(args, "resume", False)
+    if resume and exp_dir is None:
+        raise ConfigError("--resume needs --exp-dir DIR (the experiment directory of the grid to continue)")
+    if exp_dir is not None and not resume and any(Path(exp_dir, "cells").glob("*.json")):
+        raise ConfigError(f"--exp-dir {exp_dir} already holds cell results; pass --resume to continue that grid "
+                          "or choose an empty directory")
+    ray_address = getattr(args, "ray", None)
+    jobs = getattr(args, "jobs", 1)
+    executor = "ray" if ray_address else ("pool" if jobs > 1 else "local")
+    if executor == "ray":  # fail before the data and features, not after
+        from perception.grid import private_ray_env, require_ray
+
+        if ray_address == "local":
+            private_ray_env()
+        require_ray()
     torch.set_num_threads(args.threads)
     t0 = time.perf_counter()
     grid = load_grid(args.grid or ("paper_tables_ci" if args.tiny else "paper_tables"))
     grid.train["num_threads"] = args.threads
+    if getattr(args, "repeats", None):
+        grid.repeats = args.repeats
     real = False
     if args.data is None:
         recs, source = simulated(grid.data, args.progress)
@@ -102,14 +135,15 @@ def run(args: argparse.Namespace) -> dict:
         splits = splits[: args.max_folds]
     t_data = time.perf_counter() - t0
     res = run_tables(recs, grid, splits, tables=args.tables, methods=args.methods,
-                     confusion_dir=Path(args.out_dir) / grid.name, progress=args.progress,
-                     jobs=getattr(args, "jobs", 1))
+                     confusion_dir=Path(args.out_dir) / grid.name, progress=args.progress, jobs=jobs,
+                     executor=executor, exp_dir=exp_dir, ray_address=ray_address,
+                     checkpoints=getattr(args, "checkpoints", False))
     res["notes"] = pattern_notes(res)
     settings = {"grid": grid.name, "data": source, "recordings": len(recs),
                 "materials": len({r.material for r in recs}), "categories": len({r.category for r in recs}),
                 "modalities": sorted(recs[0].signals), "folds": k, "folds_run": len(splits),
                 "test_recordings": sum(len(s.test) for s in splits), "epochs_max": grid.train.get("epochs"),
-                "threads": args.threads, "jobs": getattr(args, "jobs", 1)}
+                "threads": args.threads, "jobs": jobs, "executor": executor, "repeats": grid.repeats}
     out = {"settings": settings, **res, "paper": PAPER,
            "seconds": {"data": round(t_data, 1), "total": round(time.perf_counter() - t0, 1),
                        "cpu_total": round(time.process_time(), 1)}}

@@ -95,3 +95,36 @@ def test_ray_executor_without_ray_says_what_to_install(grid_recordings, tmp_path
     work = build_work(grid_recordings)
     with pytest.raises(grid_mod.ConfigError, match=r"pip install -e \.\[cluster\]"):
         run_grid(work, make_cells(work, PAIRS[:1], (0,)), tmp_path, executor="ray", progress=False)
+
+
+def test_paper_tables_resume_in_an_exp_dir_reruns_only_deleted_cells(grid_recordings, tmp_path):
+    from perception.evaluation import unknown_material_folds
+    from perception.paper_tables import load_grid, run_tables
+
+    grid = load_grid("paper_tables_ci")  # sound-only data: the S column of Tables II and III
+    splits = unknown_material_folds(grid_recordings, k=3, seed=0)
+    kw = dict(tables=["table2", "table3"], methods=["mtcnn", "fbanks", "dalnet"], progress=False)
+    first = run_tables(grid_recordings, grid, splits, exp_dir=tmp_path, **kw)
+    assert first["grid"] == {**first["grid"], "cells": 9, "resumed": 0, "ran": 9}  # 3 methods x 3 folds
+    for p in sorted((tmp_path / "cells").glob("fbanks.*.json"))[:2]:
+        p.unlink()
+    again = run_tables(grid_recordings, grid, splits, exp_dir=tmp_path, executor="pool", jobs=2, **kw)
+    assert (again["grid"]["resumed"], again["grid"]["ran"]) == (7, 2)
+    assert again["tables"] == first["tables"] and again["confusion"] == first["confusion"]
+    assert set(first["tables"]["table2"]["acc"]) == {"mtcnn", "dalnet"} and first["tables"]["table3"]["modsets"] == ["S"]
+
+
+def test_paper_tables_bench_refuses_to_mix_a_used_exp_dir_without_resume(tmp_path):
+    import argparse
+
+    from app.benches import paper_tables as bench
+    from reasoning.errors import ConfigError
+
+    parser = argparse.ArgumentParser()
+    bench.add_arguments(parser)
+    with pytest.raises(ConfigError, match="--resume needs --exp-dir"):
+        bench.run(parser.parse_args(["--tiny", "--resume"]))
+    (tmp_path / "cells").mkdir()
+    (tmp_path / "cells" / "mtcnn.sound.fold1of2.s0.0123456789.json").write_text("{}")
+    with pytest.raises(ConfigError, match="already holds cell results; pass --resume"):
+        bench.run(parser.parse_args(["--tiny", "--exp-dir", str(tmp_path)]))
