@@ -262,14 +262,21 @@ def _run_local(work, todo, on_done, progress):
 
 def _run_pool(work, todo, on_done, progress, jobs):
     import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
 
     global _POOL_WORK
     _POOL_WORK = work
     try:
-        # forked workers share the features copy-on-write
-        with mp.get_context("fork").Pool(min(jobs, len(todo))) as pool:
-            for cell, (status, val) in tqdm(pool.imap_unordered(_pool_cell, todo), total=len(todo),
-                                            desc=f"grid (pool x{jobs})", disable=not progress):
+        # forked workers share the features copy-on-write; a worker that dies breaks the pool, and
+        # its cell and the unfinished ones are reported failed (a rerun resumes), instead of hanging
+        with ProcessPoolExecutor(min(jobs, len(todo)), mp_context=mp.get_context("fork")) as pool:
+            futures = {pool.submit(_pool_cell, c): c for c in todo}
+            for fut in tqdm(as_completed(futures), total=len(todo), desc=f"grid (pool x{jobs})",
+                            disable=not progress):
+                try:
+                    cell, (status, val) = fut.result()
+                except Exception as exc:  # BrokenProcessPool: a worker was killed
+                    cell, status, val = futures[fut], "error", f"{type(exc).__name__}: {exc}"
                 on_done(cell, status, val)
     finally:
         _POOL_WORK = None

@@ -128,3 +128,35 @@ def test_paper_tables_bench_refuses_to_mix_a_used_exp_dir_without_resume(tmp_pat
     (tmp_path / "cells" / "mtcnn.sound.fold1of2.s0.0123456789.json").write_text("{}")
     with pytest.raises(ConfigError, match="already holds cell results; pass --resume"):
         bench.run(parser.parse_args(["--tiny", "--exp-dir", str(tmp_path)]))
+
+
+def test_a_pool_worker_killed_mid_grid_fails_the_unfinished_cells_and_a_rerun_completes(grid_recordings, tmp_path):
+    import os
+    import signal
+    import threading
+    import time
+
+    work = build_work(grid_recordings, epochs=25)  # cells of ~0.2 s
+    cells = make_cells(work, PAIRS, SEEDS)
+    killed = []
+
+    def killer() -> None:  # SIGKILL a pool worker once the first cell is on disk
+        t_end = time.monotonic() + 60
+        while time.monotonic() < t_end and not list((tmp_path / "cells").glob("*.json")):
+            time.sleep(0.005)
+        kids = open(f"/proc/{os.getpid()}/task/{os.getpid()}/children").read().split()
+        if kids:
+            os.kill(int(kids[0]), signal.SIGKILL)
+            killed.append(int(kids[0]))
+
+    th = threading.Thread(target=killer)
+    th.start()
+    with pytest.raises(GridError, match="BrokenProcessPool"):
+        run_grid(work, cells, tmp_path, executor="pool", jobs=2, progress=False)
+    th.join()
+    assert killed
+    done = len(list((tmp_path / "cells").glob("*.json")))
+    assert 1 <= done < len(cells)
+    res = run_grid(work, cells, tmp_path, executor="pool", jobs=2, progress=False)
+    local = run_grid(work, cells, tmp_path / "local", executor="local", progress=False)
+    assert tables(work, cells, res) == tables(work, cells, local)
