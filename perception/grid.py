@@ -247,6 +247,16 @@ def _safe_run(work: GridWork, cell: Cell) -> tuple[str, Any]:
 _POOL_WORK: GridWork | None = None
 
 
+def _pool_init() -> None:
+    """A forked worker's own tqdm lock. tqdm's default lock pairs a cross-process semaphore with a
+    thread lock; a fork while the parent's tqdm monitor thread held the thread lock leaves the child
+    blocked forever on it while it holds the semaphore, hanging the parent too (seen once here: every
+    tqdm bar takes the lock, even a disabled one)."""
+    import threading
+
+    tqdm.set_lock(threading.RLock())
+
+
 def _pool_cell(cell: Cell) -> tuple[Cell, tuple[str, Any]]:
     return cell, _safe_run(_POOL_WORK, cell)
 
@@ -269,7 +279,8 @@ def _run_pool(work, todo, on_done, progress, jobs):
     try:
         # forked workers share the features copy-on-write; a worker that dies breaks the pool, and
         # its cell and the unfinished ones are reported failed (a rerun resumes), instead of hanging
-        with ProcessPoolExecutor(min(jobs, len(todo)), mp_context=mp.get_context("fork")) as pool:
+        with ProcessPoolExecutor(min(jobs, len(todo)), mp_context=mp.get_context("fork"),
+                                 initializer=_pool_init) as pool:
             futures = {pool.submit(_pool_cell, c): c for c in todo}
             for fut in tqdm(as_completed(futures), total=len(todo), desc=f"grid (pool x{jobs})",
                             disable=not progress):
