@@ -18,7 +18,6 @@ PDF extraction); `pattern_notes` compares our tables with them and says where th
 
 from __future__ import annotations
 
-import dataclasses
 import tempfile
 import time
 import tomllib
@@ -26,7 +25,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
-import numpy as np
 import torch
 import torch.nn as nn
 

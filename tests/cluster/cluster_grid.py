@@ -4,7 +4,7 @@ import numpy as np
 
 from perception.evaluation import unknown_material_folds
 from perception.features import FeatureConfig
-from perception.grid import GridWork, light_recordings, make_cells, pool_results
+from perception.grid import GridWork, light_recordings, pool_results
 from perception.recording import Recording, Signal
 from perception.training import TrainConfig, compute_features
 

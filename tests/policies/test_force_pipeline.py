@@ -9,7 +9,7 @@ from app.cli import main as cli_main
 from perception.kerzel_experiments import KerzelClassifier
 from perception.shipped import CATEGORIES, DEFAULT_CHECKPOINT
 from policies import force_sensing as F
-from policies.explore import ExploreConfig, generate
+from policies.explore import generate
 from policies.pipeline import FORCE_STAGES, PipelineConfig, StageError, run_pipeline
 from reasoning.properties import load_table
 from robots.sim import surfaces as S
