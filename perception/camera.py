@@ -20,7 +20,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
@@ -28,6 +27,7 @@ from typing import Sequence
 import cv2
 import numpy as np
 
+from perception.atomic import write_bytes_atomically
 from reasoning.errors import CurlbotError
 
 __all__ = [
@@ -405,12 +405,7 @@ class CameraCalibration:
             "T_base_cam": np.asarray(self.T_base_cam).tolist(), "rms_px": self.rms_px,
             "notes": self.notes,
         }
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-        with os.fdopen(fd, "w") as f:
-            json.dump(doc, f, indent=2)
-        os.replace(tmp, path)
-        return path
+        return write_bytes_atomically(path, json.dumps(doc, indent=2).encode())
 
     @classmethod
     def load(cls, path: str | os.PathLike, expect: CameraIntrinsics | None = None,

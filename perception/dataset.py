@@ -22,7 +22,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import tempfile
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,6 +30,7 @@ from typing import Iterable, Sequence
 import h5py
 import numpy as np
 
+from perception.atomic import write_atomically
 from perception.recording import Recording, RecordingError, Signal
 
 __all__ = [
@@ -139,23 +139,15 @@ def _write_recording(grp: h5py.Group, key: str, rec: Recording) -> None:
 
 
 def _atomic_write(path: Path, fill, copy_from: Path | None = None) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
+    """Fill an HDF5 file (a copy of `copy_from` when appending) and put it at `path` atomically."""
+    def write(tmp: str) -> None:
         if copy_from is not None:
             shutil.copyfile(copy_from, tmp)
         with h5py.File(tmp, "a") as f:
             fill(f)
             f.flush()
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+
+    write_atomically(path, write)
 
 
 def _validate_all(recordings: Sequence[Recording], min_samples: int, where: str) -> None:

@@ -31,7 +31,6 @@ import json
 import os
 import re
 import socket
-import tempfile
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -42,6 +41,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from perception.atomic import write_bytes_atomically
 from perception.evaluation import Split, assert_no_leak, classification_metrics
 from perception.probability import expected_calibration_error
 from perception.recording import Recording, Signal
@@ -187,21 +187,6 @@ def run_cell(work: GridWork, cell: Cell) -> tuple[dict, bytes | None]:
 
 # -- files ------------------------------------------------------------------------------------
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def result_path(exp_dir: str | os.PathLike, cell: Cell) -> Path:
     return Path(exp_dir) / "cells" / f"{cell.cell_id}.json"
 
@@ -209,9 +194,9 @@ def result_path(exp_dir: str | os.PathLike, cell: Cell) -> Path:
 def _write(exp_dir: Path, cell: Cell, result: dict, blob: bytes | None) -> None:
     if blob is not None:
         ck = result_path(exp_dir, cell).with_suffix(".pt")
-        _atomic_write(ck, blob)
+        write_bytes_atomically(ck, blob)
         result = {**result, "checkpoint": ck.name}
-    _atomic_write(result_path(exp_dir, cell), json.dumps(result).encode())
+    write_bytes_atomically(result_path(exp_dir, cell), json.dumps(result).encode())
 
 
 def _read(path: Path, cell: Cell) -> dict | None:

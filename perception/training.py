@@ -26,7 +26,6 @@ from __future__ import annotations
 import copy
 import dataclasses
 import os
-import tempfile
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,6 +37,7 @@ import torch.nn as nn
 from tqdm import tqdm
 
 from perception import distributed, models
+from perception.atomic import write_atomically
 from perception.dataset import Dataset
 from perception.features import FeatureConfig, extract
 from perception.probability import expected_calibration_error, fit_temperature, softmax
@@ -357,17 +357,7 @@ def check_checkpoint(ckpt: dict, where: str, classes: Sequence[str] | None = Non
 
 
 def _atomic_save(obj: dict, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        torch.save(obj, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return write_atomically(path, lambda tmp: torch.save(obj, tmp))
 
 
 def _to_device(xb: dict[str, torch.Tensor], lengths: dict[str, torch.Tensor] | None, dev: torch.device):
