@@ -188,6 +188,22 @@ def _top_and_notes(classes: list, probs_all: list, cfg: PipelineConfig, notes: l
     return probs, top
 
 
+def _sense_until_confident(stage, classifier, cfg: PipelineConfig, notes: list, sense,
+                           what: str, again: str) -> list[np.ndarray]:
+    """Sense (`sense(k)` returns recording k), classify and average, once more while the top
+    class stays below `cfg.min_confidence` (at most `cfg.max_swipes` recordings); the class
+    probabilities of every recording, in order."""
+    probs_all: list[np.ndarray] = []
+    for k in range(cfg.max_swipes):
+        rec = sense(k)
+        probs_all.append(np.asarray(stage("classify", lambda: classifier.predict_proba([rec])[0]), float))
+        probs = np.mean(probs_all, axis=0)
+        if probs.max() >= cfg.min_confidence or k + 1 == cfg.max_swipes:
+            break
+        notes.append(f"low confidence ({probs.max():.2f} < {cfg.min_confidence:.2f}) after {what} {k + 1}: {again}")
+    return probs_all
+
+
 def _perceive_xela(cfg: PipelineConfig, report: PipelineReport, stage: _Stages, state: dict,
                    cleanup: Callable[[], None]) -> tuple[list, np.ndarray]:
     """Camera -> grasp the XELA-Sound tool -> swipe(s) -> MTCNN -> put the tool back."""
@@ -236,13 +252,14 @@ def _perceive_xela(cfg: PipelineConfig, report: PipelineReport, stage: _Stages, 
                        else load_default_classifier(cfg.classifier_path))
     rec_cfg = RecordConfig(modalities=tuple(classifier.modalities))
     site0 = sim_site(cell.world, cell.robot)
-    probs_all: list[np.ndarray] = []
     swipes: list[dict] = []
-    for k in range(cfg.max_swipes):
+
+    def sense(k: int):
         site = SwipeSite(start_xy_m=(site0.start_xy_m[0], site0.start_xy_m[1] + 0.08 * k),
                          surface_z_m=site0.surface_z_m, direction=site0.direction,
                          R_tool_down=site0.R_tool_down)
-        def swipe(site=site, k=k):
+
+        def swipe():
             rec, rep = record_swipe(cell.robot, site, surface, cfg.seed * 101 + k, rec_cfg,
                                     patch_origin_m=cell.world.config.patch_center_xy_m)
             if not rec.contact:
@@ -253,13 +270,10 @@ def _perceive_xela(cfg: PipelineConfig, report: PipelineReport, stage: _Stages, 
         rec, rep = stage("swipe", swipe)
         swipes.append({"speed_mps": rep.speed_mps, "normal_force_n": rep.normal_force_n,
                        "friction_ratio": rep.friction_ratio})
-        p = stage("classify", lambda rec=rec: classifier.predict_proba([rec])[0])
-        probs_all.append(np.asarray(p, float))
-        probs = np.mean(probs_all, axis=0)
-        if probs.max() >= cfg.min_confidence or k + 1 == cfg.max_swipes:
-            break
-        notes.append(f"low confidence ({probs.max():.2f} < {cfg.min_confidence:.2f}) after swipe "
-                     f"{k + 1}: swiping again beside the first track")
+        return rec
+
+    probs_all = _sense_until_confident(stage, classifier, cfg, notes, sense,
+                                       "swipe", "swiping again beside the first track")
     classes = list(classifier.classes)
     probs, top = _top_and_notes(classes, probs_all, cfg, notes, "swipe(s)")
     report.perception = {
@@ -321,10 +335,10 @@ def _perceive_force(cfg: PipelineConfig, report: PipelineReport, stage: _Stages,
 
     cell = stage("cell", build_cell)
     surface = state["surface"]
-    probs_all: list[np.ndarray] = []
     explorations: list[dict] = []
-    for k in range(cfg.max_swipes):
-        def explore(k=k):
+
+    def sense(k: int):
+        def explore():
             rec = explore_lane_surface(cell.robot, cell.world, surface, cfg.seed * 101 + 10 * k, k=k, config=xcfg)
             return blind(check_exploration(rec, k))
 
@@ -333,13 +347,10 @@ def _perceive_force(cfg: PipelineConfig, report: PipelineReport, stage: _Stages,
         explorations.append({"compliance_n_per_s": float(rec.extra["compliance_n_per_s"]),
                              "pre_slide_force_n": float(rec.extra["pre_slide_force_n"]),
                              "force_norm_mean_n": float(np.mean(fn)), "samples": int(len(fn))})
-        p = stage("classify", lambda rec=rec: classifier.predict_proba([rec])[0])
-        probs_all.append(np.asarray(p, float))
-        probs = np.mean(probs_all, axis=0)
-        if probs.max() >= cfg.min_confidence or k + 1 == cfg.max_swipes:
-            break
-        notes.append(f"low confidence ({probs.max():.2f} < {cfg.min_confidence:.2f}) after exploration "
-                     f"{k + 1}: exploring again 6 cm beside it")
+        return rec
+
+    probs_all = _sense_until_confident(stage, classifier, cfg, notes, sense,
+                                       "exploration", "exploring again 6 cm beside it")
     cleanup()
     classes = list(classifier.classes)
     probs, top = _top_and_notes(classes, probs_all, cfg, notes, "exploration(s)")
