@@ -1,35 +1,21 @@
 """Helpers of the cluster tests: a tiny synthetic grid (3 categories x 3 materials x 3 takes, 3 folds)."""
 
-import numpy as np
-
 from perception.evaluation import unknown_material_folds
 from perception.features import FeatureConfig
 from perception.grid import GridWork, light_recordings, pool_results
-from perception.recording import Recording, Signal
+from perception.recording import Recording
 from perception.training import TrainConfig, compute_features
+from synthetic import tone_recordings
 
-RATE_HZ = 8000.0  # small signals keep the tests fast
 MTCNN_TINY = dict(channels=8, pool_channels=12, head_dim=8, heads=3, embed_dim=8, hidden=8, dropout=0.0)
 FEATURES = {"mfcc": FeatureConfig(kind="mfcc", numcep=13, nfft=512, framing="paper"),
             "fbank": FeatureConfig(kind="fbank", nfilt=20, nfft=512, framing="paper")}
 METHODS = {"mtcnn": "mfcc", "fbanks": "fbank"}
 
 
-def synth(categories=("wood", "metals", "polymers"), materials_per_cat: int = 3, takes: int = 3,
-          seconds: float = 0.5, seed: int = 0) -> list[Recording]:
-    """Category c: a tone at 600 + 1100 c Hz (+ 50 Hz per material) in noise."""
-    rng = np.random.default_rng(seed)
-    n = int(RATE_HZ * seconds)
-    t = np.arange(n) / RATE_HZ
-    out = []
-    for ci, cat in enumerate(categories):
-        for mi in range(materials_per_cat):
-            f0 = 600.0 + 1100.0 * ci + 50.0 * mi
-            for k in range(takes):
-                x = np.sin(2 * np.pi * f0 * t + rng.uniform(0, 2 * np.pi)) + 0.3 * rng.standard_normal(n)
-                out.append(Recording({"sound": Signal(x, RATE_HZ, "Pa")}, surface=f"{cat}{mi}", category=cat,
-                                     seed=k, source="synthetic"))
-    return out
+def synth(materials_per_cat: int = 3, takes: int = 3, seconds: float = 0.5, seed: int = 0) -> list[Recording]:
+    """3 categories x `materials_per_cat` materials: a tone at 600 + 1100 c Hz (+ 50 Hz per material), sound only."""
+    return tone_recordings(materials_per_cat=materials_per_cat, takes=takes, seconds=seconds, seed=seed, friction=False)
 
 
 def build_work(recordings, epochs: int = 3, checkpoints: bool = False) -> GridWork:
