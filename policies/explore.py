@@ -56,6 +56,7 @@ __all__ = [
     "lateral_kinematics",
     "lateral_bulk",
     "explore_bulk",
+    "combine",
     "generate",
     "prepare_sim_sample",
     "pressure_arm",
@@ -322,10 +323,14 @@ def explore_bulk(surface: Surface | str, seed: int, config: ExploreConfig | None
     """One full exploration (pressure then lateral HEP): "pressure" and "force_norm" together."""
     cfg = config or ExploreConfig()
     surface = get_surface(surface) if isinstance(surface, str) else surface
-    pr = pressure_bulk(surface, seed, cfg)
-    lat = lateral_bulk(surface, seed, cfg, feedback)
-    extra = {**lat.extra, **{k: v for k, v in pr.extra.items() if k not in ("procedure",)}, "procedure": "both"}
-    return replace(lat, signals={**pr.signals, **lat.signals}, extra=extra)
+    return combine(pressure_bulk(surface, seed, cfg), lateral_bulk(surface, seed, cfg, feedback))
+
+
+def combine(pressure: Recording, lateral: Recording) -> Recording:
+    """One full exploration from a pressure HEP and a lateral HEP recording of the same sample:
+    both signals, the lateral one's metadata plus the pressure one's (compliance, contact times)."""
+    extra = {**lateral.extra, **{k: v for k, v in pressure.extra.items() if k != "procedure"}, "procedure": "both"}
+    return replace(lateral, signals={**pressure.signals, **lateral.signals}, extra=extra)
 
 
 def generate(surfaces: Iterable[Surface | str], repeats: int, seed: int, *, procedure: str = "both",

@@ -162,7 +162,7 @@ def explore_lane_surface(robot, world, surface, seed: int, k: int = 0, config=No
     feedback; one recording with "pressure" (+ compliance) and "force_norm" (300 samples).
     The surface object is what the signal model synthesises from (the simulator's truth); the
     result still carries its labels: pass it through `blind` before a classifier sees it."""
-    from policies.explore import ExploreConfig, lateral_arm, pressure_arm
+    from policies.explore import ExploreConfig, combine, lateral_arm, pressure_arm
 
     cfg = config or ExploreConfig()
     T_above, T_start = exploration_poses(world, robot, k, cfg)
@@ -174,8 +174,7 @@ def explore_lane_surface(robot, world, surface, seed: int, k: int = 0, config=No
     T_above[2, 3] += dz
     pr = pressure_arm(robot, surface, T_above, seed=int(seed), config=cfg)
     lat = lateral_arm(robot, surface, T_start, seed=int(seed) + 1, config=cfg, feedback=True)
-    extra = {**lat.extra, **{key: v for key, v in pr.extra.items() if key != "procedure"}, "procedure": "both"}
-    return dataclasses.replace(lat, signals={**pr.signals, **lat.signals}, extra=extra)
+    return combine(pr, lat)
 
 
 #: What a recording of an unknown sample may carry: measurements and how they were taken.
