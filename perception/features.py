@@ -52,7 +52,7 @@ PAPER_RATE_HZ = 16000.0
 #: for the raw-input models of seed 001 Sec. IV-B/D (1DCNN, Raw ablation), which flatten the frames
 #: back into a 1-D signal and so read each modality's frame width from the data.
 FEATURE_KINDS = ("mfcc", "fbank", "logfbank", "raw")
-FRAMINGS = ("paper", "rate")
+FRAMINGS = ("paper", "rate", "auto")
 
 
 def _round_half_up(x: float) -> int:
@@ -199,7 +199,10 @@ class FeatureConfig:
 
     kind: "mfcc" (the paper), "fbank" (log mel filter banks: the paper's No-MFCCs (FBanks)
     ablation) or "logfbank" (alias of fbank). framing: "paper" (psf default 16 kHz geometry
-    whatever the real rate) or "rate" (windows in seconds at the real rate).
+    whatever the real rate), "rate" (windows in seconds at the real rate) or "auto": each
+    modality at its own rate: the paper geometry for audio rates (>= 16 kHz, where it is the
+    reference setting) and windows in seconds below (a 100 Hz pressure channel keeps 100
+    frames/s instead of one frame every 1.6 s).
     """
 
     kind: str = "mfcc"
@@ -229,9 +232,15 @@ class FeatureConfig:
             return _round_half_up(self.winlen_s * PAPER_RATE_HZ)
         return self.numcep if self.kind == "mfcc" else self.nfilt
 
+    def framing_for(self, rate_hz: float) -> str:
+        """The framing ("paper" or "rate") a signal sampled at `rate_hz` gets."""
+        if self.framing == "auto":
+            return "paper" if float(rate_hz) >= PAPER_RATE_HZ else "rate"
+        return self.framing
+
     def geometry(self, rate_hz: float) -> tuple[float, int]:
         """(samplerate handed to the psf-style functions, nfft) for a signal sampled at `rate_hz`."""
-        if self.framing == "paper":
+        if self.framing_for(rate_hz) == "paper":
             return PAPER_RATE_HZ, self.nfft
         frame_len = _round_half_up(self.winlen_s * rate_hz)
         nfft = self.nfft if self.nfft >= frame_len else 1 << (frame_len - 1).bit_length()
@@ -241,6 +250,10 @@ class FeatureConfig:
         """(frame length, frame step) in samples for a signal sampled at `rate_hz`."""
         sr, _ = self.geometry(rate_hz)
         return _round_half_up(self.winlen_s * sr), _round_half_up(self.winstep_s * sr)
+
+    def frames_per_s(self, rate_hz: float) -> float:
+        """Feature frames per second of signal for a signal sampled at `rate_hz` [1/s]."""
+        return float(rate_hz) / self.frame_geometry(rate_hz)[1]
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -36,13 +36,16 @@ import torch
 import torch.nn as nn
 from tqdm import tqdm
 
-from perception import distributed, models
+from perception import augmentation, distributed, models
 from perception.atomic import write_atomically
 from perception.dataset import Dataset
+from perception.early_stopping import EarlyStopping, make_scheduler, step_scheduler
+from perception.errors import CheckpointError
 from perception.features import FeatureConfig, extract
 from perception.probability import expected_calibration_error, fit_temperature, softmax
+from perception.provenance import provenance_of, training_provenance
 from perception.recording import Recording
-from reasoning.errors import ConfigError, CurlbotError
+from reasoning.errors import ConfigError
 
 __all__ = [
     "CHECKPOINT_FORMAT",
@@ -60,10 +63,6 @@ __all__ = [
 CHECKPOINT_FORMAT = "curlbot-classifier"
 CHECKPOINT_VERSION = 1
 CONFIG_DIR = Path(__file__).parent / "configs"
-
-
-class CheckpointError(CurlbotError, ValueError):
-    """A checkpoint cannot be used: wrong format/version, or it does not match the data."""
 
 
 @dataclass
@@ -87,8 +86,15 @@ class TrainConfig:
     balance: str = "none"          # "material": every training material weighs the same; "category": every
                                    # class the same, and within it every material (see `_sample_weights`)
     patience: int | None = 20      # epochs without validation-loss improvement; None = run all epochs
+    lr_schedule: str = "none"      # "none" | "plateau" (x lr_factor after lr_patience epochs without a better
+                                   # validation loss) | "cosine" (lr -> lr * lr_factor over `epochs`)
+    lr_factor: float = 0.5
+    lr_patience: int = 4
     crop_frames: int | None = None  # random training crop length [frames]; None = whole recordings
-    eval_crops: int = 1            # evenly spaced crops averaged at test time (with crop_frames)
+    crop_s: float | None = None    # random training crop length [s] per modality at its own frame rate
+                                   # (overrides crop_frames); None = crop_frames decides
+    eval_crops: int = 1            # evenly spaced crops averaged at test time (with crops); 0 = enough to
+                                   # cover each recording twice (sized to its length)
     val_fraction: float = 0.2      # share of the training materials (or recordings) held out for validation
     val_split: str = "material"    # "material" (unknown-material validation) | "random"
     seed: int = 0
@@ -105,11 +111,20 @@ class TrainConfig:
             raise ConfigError(f"balance {self.balance!r}; expected 'none', 'material' or 'category'")
         if self.mixup_alpha < 0 or self.freq_mask < 0:
             raise ConfigError(f"mixup_alpha {self.mixup_alpha} / freq_mask {self.freq_mask}; expected >= 0")
+        if self.lr_schedule not in ("none", "plateau", "cosine"):
+            raise ConfigError(f"lr_schedule {self.lr_schedule!r}; expected 'none', 'plateau' or 'cosine'")
+        if not 0 < self.lr_factor <= 1 or int(self.lr_patience) < 0:
+            raise ConfigError(f"lr_factor {self.lr_factor} / lr_patience {self.lr_patience}; expected "
+                              "0 < lr_factor <= 1 and lr_patience >= 0")
+        if self.crop_s is not None and not float(self.crop_s) > 0:
+            raise ConfigError(f"crop_s = {self.crop_s}; expected > 0 [s] or unset")
         if self.val_split not in ("material", "random"):
             raise ConfigError(f"val_split {self.val_split!r}; expected 'material' or 'random'")
-        for name in ("epochs", "batch_size", "eval_crops", "num_threads"):
+        for name in ("epochs", "batch_size", "num_threads"):
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f"{name} = {getattr(self, name)}; expected >= 1")
+        if int(self.eval_crops) < 0:
+            raise ConfigError(f"eval_crops = {self.eval_crops}; expected >= 1, or 0 for 'sized to the recording'")
         if not self.lr > 0:
             raise ConfigError(f"lr = {self.lr}; expected > 0")
         if not 0 <= self.val_fraction < 1:
@@ -192,14 +207,6 @@ def fit_normaliser(feats: Sequence[dict[str, np.ndarray]], modalities: Sequence[
     return norm
 
 
-def _crop_starts(n: int, crop: int, k: int) -> list[int]:
-    if n <= crop:
-        return [0]
-    if k == 1:
-        return [(n - crop) // 2]
-    return [int(round(s)) for s in np.linspace(0, n - crop, k)]
-
-
 class Classifier:
     """A trained model with everything needed to apply it to new recordings."""
 
@@ -214,6 +221,17 @@ class Classifier:
     @property
     def modalities(self) -> list[str]:
         return list(self.config.modalities)
+
+    @property
+    def provenance(self) -> dict:
+        """What the weights were trained on: signal model and materials (`perception.provenance`)."""
+        return provenance_of(self.info)
+
+    def crop_lengths(self) -> dict[str, int] | None:
+        """Training/test crop length per modality [frames]; None = whole recordings."""
+        c = self.config
+        fps = {m: c.features.frames_per_s(self.rates_hz[m]) for m in self.modalities} if c.crop_s is not None else {}
+        return augmentation.crop_lengths(c.crop_frames, c.crop_s, fps, self.modalities)
 
     # -- inputs -------------------------------------------------------------------------------
     def normalise(self, feat: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
@@ -236,17 +254,14 @@ class Classifier:
     def logits_from_features(self, feats: Sequence[dict[str, np.ndarray]], batch_size: int = 32) -> np.ndarray:
         """Logits (n, classes), averaged over `eval_crops` crops when training used crops."""
         self.model.eval()
-        crop, k = self.config.crop_frames, self.config.eval_crops
-        out = []
+        crop, k = self.crop_lengths(), self.config.eval_crops
         items: list[tuple[int, dict[str, torch.Tensor]]] = []
         for i, f in enumerate(feats):
             x = self.normalise(f)
             if crop is None:
                 items.append((i, x))
             else:
-                n = min(v.shape[0] for v in x.values())
-                for s in _crop_starts(n, crop, k):
-                    items.append((i, {m: v[s:s + crop] for m, v in x.items()}))
+                items += [(i, xc) for xc in augmentation.eval_crops(x, crop, k, self.config.crop_s is None)]
         logits = np.zeros((len(feats), len(self.classes)))
         counts = np.zeros(len(feats))
         dev = next(self.model.parameters()).device
@@ -441,6 +456,159 @@ def _set_rng_state(state: dict, np_rng: np.random.Generator) -> None:
     np_rng.bit_generator.state = state["numpy"]
 
 
+# -- the trainer, one concern per function -------------------------------------------------------
+
+def _indices_and_labels(recordings: Sequence[Recording], config: TrainConfig, train_idx, val_idx, classes,
+                        np_rng: np.random.Generator) -> tuple[list[int], list[int], list[str], np.ndarray]:
+    """(fit indices, validation indices, classes, label index of every recording (-1: not a class))."""
+    train_idx = list(range(len(recordings))) if train_idx is None else list(train_idx)
+    if val_idx is None:
+        fit_idx, val_idx = split_validation(recordings, train_idx, config, np_rng)
+    else:
+        val_idx = list(val_idx)
+        fit_idx = [i for i in train_idx if i not in set(val_idx)]
+    labels_all = labels_of(recordings, config.label)
+    if classes is None:
+        classes = sorted({labels_all[i] for i in train_idx})
+    classes = list(classes)
+    cls_index = {c: k for k, c in enumerate(classes)}
+    for i in fit_idx + val_idx:
+        if labels_all[i] not in cls_index:
+            raise ConfigError(f"recording {recordings[i].name}: label {labels_all[i]!r} not in classes {classes}")
+    return fit_idx, val_idx, classes, np.array([cls_index.get(l, -1) for l in labels_all])
+
+
+def _pretrained(init_from, config: TrainConfig, rates: dict) -> tuple[dict | None, TrainConfig]:
+    """The checkpoint to fine-tune from (and the config with its feature settings), or (None, config)."""
+    if init_from is None:
+        return None, config
+    pre = read_checkpoint(init_from)
+    if pre["features"] != config.features.to_dict():
+        config = dataclasses.replace(config, features=FeatureConfig.from_dict(pre["features"]))
+    check_checkpoint(pre, str(init_from), modalities=config.modalities, rates_hz=rates)
+    return pre, config
+
+
+def _features_of(recordings: Sequence[Recording], features, needed: Sequence[int], config: TrainConfig,
+                 progress: bool) -> list:
+    """Unnormalised features of every recording (computed here for `needed` when not given)."""
+    if features is not None:
+        return list(features)
+    needed = sorted(set(needed))
+    computed = compute_features([recordings[i] for i in needed], config.modalities, config.features, progress)
+    out = [None] * len(recordings)
+    for i, f in zip(needed, computed):
+        out[i] = f
+    return out
+
+
+def _optimizer(model: nn.Module, config: TrainConfig) -> torch.optim.Optimizer:
+    if config.optimizer == "adam":
+        return torch.optim.Adam(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    return torch.optim.SGD(model.parameters(), lr=config.lr, momentum=config.momentum,
+                           nesterov=config.optimizer == "sgd_nesterov", weight_decay=config.weight_decay)
+
+
+def _resume(checkpoint_path, clf: Classifier, opt, scheduler, stopper: EarlyStopping, np_rng: np.random.Generator,
+            rates: dict) -> None:
+    """Continue an interrupted run: weights, optimiser, schedule, RNG and early-stopping state."""
+    config = clf.config
+    ck = read_checkpoint(checkpoint_path)
+    check_checkpoint(ck, str(checkpoint_path), classes=clf.classes, modalities=config.modalities,
+                     features=config.features, rates_hz=rates)
+    ts = ck.get("training_state")
+    if ts is None:
+        raise CheckpointError(f"{checkpoint_path}: holds no training state (0 epochs run?); nothing to resume")
+    # settings added since the checkpoint was written read as their defaults
+    a = {k: v for k, v in TrainConfig.from_dict(ck["train_config"]).to_dict().items() if k != "epochs"}
+    b = {k: v for k, v in config.to_dict().items() if k != "epochs"}
+    if a != b:
+        diff = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+        raise CheckpointError(f"{checkpoint_path}: was written with another train config (differs in {diff}); "
+                              "resume needs the same settings (only epochs may grow)")
+    clf.model.load_state_dict(ts["model"])
+    opt.load_state_dict(ts["optimizer"])
+    if scheduler is not None and ts.get("scheduler") is not None:
+        scheduler.load_state_dict(ts["scheduler"])
+    _set_rng_state(ts["rng"], np_rng)
+    stopper.load(ts)
+    clf.normaliser = ck["normalisation"]
+
+
+def _epoch_order(np_rng: np.random.Generator, recordings: Sequence[Recording], labels: Sequence[int],
+                 config: TrainConfig, ctx, epoch: int) -> tuple[np.ndarray, np.random.Generator]:
+    """This rank's order of the fitting recordings for one epoch, and the generator of its augmentations.
+
+    Distributed: every rank draws the same permutation and takes its shard; crops, masks and
+    mixup draw from a per-rank, per-epoch stream (a resumed run redraws the same ones).
+    """
+    if config.balance != "none":
+        w = _sample_weights(recordings, labels, config.balance)
+        perm = np_rng.choice(len(recordings), size=len(recordings), replace=True, p=w)
+    else:
+        perm = np_rng.permutation(len(recordings))
+    if not ctx.active:
+        return perm, np_rng
+    return distributed.shard(perm, ctx), np.random.default_rng([config.seed, epoch, ctx.rank])
+
+
+def _batch_inputs(ids, xs_fit, stacked, crop: dict[str, int] | None, uniform: bool, modalities,
+                  aug_rng: np.random.Generator):
+    """The inputs of one batch: rows of the stacked tensor, or (randomly cropped) recordings collated."""
+    if stacked is not None:
+        sel = torch.as_tensor(ids)
+        return {m: v[sel] for m, v in stacked.items()}, None
+    items = [xs_fit[j] if crop is None else augmentation.random_crop(xs_fit[j], crop, aug_rng, uniform) for j in ids]
+    return _collate(items, modalities)
+
+
+def _step(net, opt, loss_fn, xb, lengths, yb, config: TrainConfig, aug_rng: np.random.Generator, ctx) -> float:
+    """One optimiser step on a batch (feature masking and mixup applied here); returns the loss."""
+    opt.zero_grad()
+    if ctx.device.type != "cpu":
+        (xb, lengths), yb = _to_device(xb, lengths, ctx.device), yb.to(ctx.device)
+    if config.freq_mask > 0:
+        augmentation.freq_mask_(xb, config.modalities, config.freq_mask, aug_rng)
+    if config.mixup_alpha > 0:
+        xb, lam, order = augmentation.mixup(xb, len(yb), config.mixup_alpha, aug_rng, yb.device)
+        out = net(xb, lengths)
+        loss = lam * loss_fn(out, yb) + (1 - lam) * loss_fn(out, yb[order])
+    else:
+        loss = loss_fn(net(xb, lengths), yb)
+    loss.backward()
+    opt.step()
+    return loss.item()
+
+
+def _validate(clf: Classifier, val_feats: Sequence[dict], yv: np.ndarray) -> tuple[float, float]:
+    """(validation loss, validation accuracy) of the current weights, at temperature 1."""
+    p = softmax(clf.logits_from_features(val_feats))
+    loss = float(-np.mean(np.log(np.clip(p[np.arange(len(yv)), yv], 1e-12, None))))
+    return loss, float(np.mean(p.argmax(1) == yv))
+
+
+def _calibrate(clf: Classifier, val_feats: Sequence[dict], yv: np.ndarray) -> None:
+    """Temperature scaling on the validation recordings, ECE before and after in `clf.info`."""
+    lv = clf.logits_from_features(val_feats)
+    clf.info["val_ece_raw"] = expected_calibration_error(softmax(lv), yv)
+    clf.temperature = fit_temperature(lv, yv)
+    clf.info["val_ece_calibrated"] = expected_calibration_error(softmax(lv, clf.temperature), yv)
+
+
+def _fit_closed_form(clf: Classifier, features, fit_idx: list[int], val_idx: list[int], y: np.ndarray,
+                     calibrate: bool) -> None:
+    """Classical models (`perception.models.classical`): no epochs. Fitted on the fitting
+    recordings, the temperature fitted on the validation ones, then refitted on both (nothing
+    is selected on validation, so it joins the training data)."""
+    fit = lambda idx: clf.model.fit([clf.normalise(features[i]) for i in idx],  # noqa: E731
+                                    torch.as_tensor(y[idx], dtype=torch.long), len(clf.classes))
+    if val_idx and calibrate:
+        fit(fit_idx)
+        _calibrate(clf, [features[i] for i in val_idx], y[val_idx])
+    fit(fit_idx + val_idx)
+    clf.info.update({"history": [], "epochs_run": 0, "best_epoch": 0, "closed_form": True})
+
+
 def train(data: Dataset | Sequence[Recording], config: TrainConfig, train_idx: Sequence[int] | None = None,
           val_idx: Sequence[int] | None = None, features: Sequence[dict[str, np.ndarray]] | None = None,
           classes: Sequence[str] | None = None, checkpoint_path: str | os.PathLike | None = None,
@@ -468,181 +636,96 @@ def train(data: Dataset | Sequence[Recording], config: TrainConfig, train_idx: S
     torch.set_num_threads(int(config.num_threads))
     np_rng = np.random.default_rng(config.seed)
     torch.manual_seed(config.seed)
-    train_idx = list(range(len(recordings))) if train_idx is None else list(train_idx)
-    if val_idx is None:
-        fit_idx, val_idx = split_validation(recordings, train_idx, config, np_rng)
-    else:
-        val_idx = list(val_idx)
-        fit_idx = [i for i in train_idx if i not in set(val_idx)]
-    labels_all = labels_of(recordings, config.label)
-    if classes is None:
-        classes = sorted({labels_all[i] for i in train_idx})
-    classes = list(classes)
-    cls_index = {c: k for k, c in enumerate(classes)}
-    for i in fit_idx + val_idx:
-        if labels_all[i] not in cls_index:
-            raise ConfigError(f"recording {recordings[i].name}: label {labels_all[i]!r} not in classes {classes}")
-    y = np.array([cls_index.get(l, -1) for l in labels_all])
-
-    pre = None
-    if init_from is not None:
-        pre = read_checkpoint(init_from)
-        if pre["features"] != config.features.to_dict():
-            config = dataclasses.replace(config, features=FeatureConfig.from_dict(pre["features"]))
-        check_checkpoint(pre, str(init_from), modalities=config.modalities, rates_hz=rates)
-
-    if features is None:
-        needed = sorted(set(fit_idx) | set(val_idx))
-        computed = compute_features([recordings[i] for i in needed], config.modalities, config.features, progress)
-        features = [None] * len(recordings)  # type: ignore[list-item]
-        for i, f in zip(needed, computed):
-            features[i] = f
+    fit_idx, val_idx, classes, y = _indices_and_labels(recordings, config, train_idx, val_idx, classes, np_rng)
+    pre, config = _pretrained(init_from, config, rates)
+    features = _features_of(recordings, features, fit_idx + val_idx, config, progress)
     normaliser = pre["normalisation"] if pre is not None else fit_normaliser([features[i] for i in fit_idx], config.modalities)
 
     in_dims = {m: config.features.dim for m in config.modalities}
     model = models.build(config.model, config.modalities, in_dims, len(classes), **config.model_params)
+    if getattr(model, "closed_form", False):  # whole recordings, no augmentation
+        config = dataclasses.replace(config, crop_frames=None, crop_s=None, mixup_alpha=0.0, freq_mask=0)
     if pre is not None:
         _load_pretrained(model, pre, same_classes=list(pre["classes"]) == classes)
     clf = Classifier(model, config, classes, {m: float(rates[m]) for m in config.modalities}, normaliser,
                      info={"fit_materials": sorted({recordings[i].material for i in fit_idx}),
                            "val_materials": sorted({recordings[i].material for i in val_idx}),
-                           "n_fit": len(fit_idx), "n_val": len(val_idx)})
-    net = distributed.wrap(model, ctx)  # the model itself in a single process
-    if config.optimizer == "adam":
-        opt = torch.optim.Adam(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
-    else:
-        opt = torch.optim.SGD(model.parameters(), lr=config.lr, momentum=config.momentum,
-                              nesterov=config.optimizer == "sgd_nesterov", weight_decay=config.weight_decay)
-    loss_fn = nn.CrossEntropyLoss(label_smoothing=config.label_smoothing)
+                           "n_fit": len(fit_idx), "n_val": len(val_idx),
+                           "provenance": training_provenance([recordings[i] for i in fit_idx],
+                                                             [recordings[i] for i in val_idx])})
+    if init_from is not None:
+        clf.info["init_from"] = {"path": str(init_from), "provenance": provenance_of(pre)}
+    if getattr(model, "closed_form", False):
+        _fit_closed_form(clf, features, fit_idx, val_idx, y, calibrate and ctx.is_rank0)
+        if checkpoint_path is not None and ctx.is_rank0:
+            clf.save(checkpoint_path)
+        return clf
 
+    net = distributed.wrap(model, ctx)  # the model itself in a single process
+    opt = _optimizer(model, config)
+    scheduler = make_scheduler(opt, config.lr_schedule, config.epochs, config.lr_factor, config.lr_patience)
+    loss_fn = nn.CrossEntropyLoss(label_smoothing=config.label_smoothing)
     xs_fit = [clf.normalise(features[i]) for i in fit_idx]
     y_fit = torch.as_tensor(y[fit_idx], dtype=torch.long)
-    state = {"epoch": 0, "best_loss": float("inf"), "best_state": None, "bad_epochs": 0, "history": []}
+    stopper = EarlyStopping(config.patience)
     if resume and checkpoint_path is not None and Path(checkpoint_path).exists():
-        ck = read_checkpoint(checkpoint_path)
-        check_checkpoint(ck, str(checkpoint_path), classes=classes, modalities=config.modalities,
-                         features=config.features, rates_hz=rates)
-        ts = ck.get("training_state")
-        if ts is None:
-            raise CheckpointError(f"{checkpoint_path}: holds no training state (0 epochs run?); nothing to resume")
-        a = {k: v for k, v in ck["train_config"].items() if k != "epochs"}
-        b = {k: v for k, v in config.to_dict().items() if k != "epochs"}
-        if a != b:
-            diff = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
-            raise CheckpointError(f"{checkpoint_path}: was written with another train config (differs in {diff}); "
-                                  "resume needs the same settings (only epochs may grow)")
-        model.load_state_dict(ts["model"])
-        opt.load_state_dict(ts["optimizer"])
-        _set_rng_state(ts["rng"], np_rng)
-        state = {k: ts[k] for k in ("epoch", "best_loss", "best_state", "bad_epochs", "history") if k in ts}
-        if "best_epoch" in ts:
-            state["best_epoch"] = ts["best_epoch"]
-        clf.normaliser = ck["normalisation"]
+        _resume(checkpoint_path, clf, opt, scheduler, stopper, np_rng, rates)
 
+    crop = clf.crop_lengths()
+    uniform_crops = config.crop_s is None
     # fixed-length inputs without crops (e.g. Kerzel's 300 samples): stack once, index per batch
     stacked = None
-    if config.crop_frames is None and xs_fit and all(
-            len({x[m].shape for x in xs_fit}) == 1 for m in config.modalities):
+    if crop is None and xs_fit and all(len({x[m].shape for x in xs_fit}) == 1 for m in config.modalities):
         stacked = {m: torch.stack([x[m] for x in xs_fit]) for m in config.modalities}
+    fit_recs, fit_labels = [recordings[i] for i in fit_idx], [int(y[i]) for i in fit_idx]
+    val_feats, yv = [features[i] for i in val_idx], y[val_idx]
     training_state = None
-    bar = tqdm(range(state["epoch"], config.epochs), desc="train", disable=not progress, leave=False,
-               initial=state["epoch"], total=config.epochs)
+    start = stopper.state["epoch"]
+    bar = tqdm(range(start, config.epochs), desc="train", disable=not progress, leave=False, initial=start,
+               total=config.epochs)
     batch_size = distributed.rank_batch_size(config.batch_size, ctx)
     for epoch in bar:
         model.train()
-        if config.balance != "none":
-            w = _sample_weights([recordings[i] for i in fit_idx], [int(y[i]) for i in fit_idx], config.balance)
-            perm = np_rng.choice(len(fit_idx), size=len(fit_idx), replace=True, p=w)
-        else:
-            perm = np_rng.permutation(len(fit_idx))
-        # distributed: every rank drew the same permutation and takes its shard; crops, masks and
-        # mixup draw from a per-rank, per-epoch stream (a resumed run redraws the same ones)
-        aug_rng = np_rng
-        if ctx.active:
-            perm = distributed.shard(perm, ctx)
-            aug_rng = np.random.default_rng([config.seed, epoch, ctx.rank])
+        perm, aug_rng = _epoch_order(np_rng, fit_recs, fit_labels, config, ctx, epoch)
         total, nb = 0.0, 0
         for b in range(0, len(perm), batch_size):
             ids = perm[b:b + batch_size]
             if len(ids) < 2 and len(perm) > 1:
                 continue  # batch norm needs >1 sample
-            if stacked is not None:
-                sel = torch.as_tensor(ids)
-                xb, lengths = {m: v[sel] for m, v in stacked.items()}, None
-            else:
-                items = []
-                for j in ids:
-                    x = xs_fit[j]
-                    if config.crop_frames is not None:
-                        n = min(v.shape[0] for v in x.values())
-                        s = int(aug_rng.integers(0, max(1, n - config.crop_frames + 1)))
-                        x = {m: v[s:s + config.crop_frames] for m, v in x.items()}
-                    items.append(x)
-                xb, lengths = _collate(items, config.modalities)
-            opt.zero_grad()
-            yb = y_fit[ids]
-            if ctx.device.type != "cpu":
-                (xb, lengths), yb = _to_device(xb, lengths, ctx.device), yb.to(ctx.device)
-            if config.freq_mask > 0:
-                for m in config.modalities:
-                    d = xb[m].shape[2]
-                    for j in range(xb[m].shape[0]):
-                        w_ = int(aug_rng.integers(0, config.freq_mask + 1))
-                        if w_:
-                            f0 = int(aug_rng.integers(0, d - w_ + 1))
-                            xb[m][j, :, f0:f0 + w_] = 0.0
-            if config.mixup_alpha > 0:
-                lam = float(aug_rng.beta(config.mixup_alpha, config.mixup_alpha))
-                order = torch.as_tensor(aug_rng.permutation(len(ids)), device=yb.device)
-                xb = {m: lam * v + (1 - lam) * v[order] for m, v in xb.items()}
-                out = net(xb, lengths)
-                loss = lam * loss_fn(out, yb) + (1 - lam) * loss_fn(out, yb[order])
-            else:
-                loss = loss_fn(net(xb, lengths), yb)
-            loss.backward()
-            opt.step()
-            total += loss.item()
+            xb, lengths = _batch_inputs(ids, xs_fit, stacked, crop, uniform_crops, config.modalities, aug_rng)
+            total += _step(net, opt, loss_fn, xb, lengths, y_fit[ids], config, aug_rng, ctx)
             nb += 1
         if ctx.active:  # the mean loss over every rank's batches
             total, nb = distributed.all_sum([total, nb], ctx)
         rec = {"epoch": epoch + 1, "train_loss": total / max(nb, 1)}
         if val_idx and ctx.is_rank0:
-            lv = clf.logits_from_features([features[i] for i in val_idx])
-            yv = y[val_idx]
-            p = softmax(lv)
-            rec["val_loss"] = float(-np.mean(np.log(np.clip(p[np.arange(len(yv)), yv], 1e-12, None))))
-            rec["val_acc"] = float(np.mean(p.argmax(1) == yv))
-            if rec["val_loss"] < state["best_loss"] - 1e-6:
-                state["best_loss"], state["bad_epochs"] = rec["val_loss"], 0
-                state["best_state"] = copy.deepcopy(model.state_dict())
-                state["best_epoch"] = epoch + 1
-            else:
-                state["bad_epochs"] += 1
-        state["history"].append(rec)
-        state["epoch"] = epoch + 1
+            rec["val_loss"], rec["val_acc"] = _validate(clf, val_feats, yv)
+            stopper.update(rec["val_loss"], model, epoch + 1)
+        if scheduler is not None:
+            step_scheduler(scheduler, rec.get("val_loss"))
+            rec["lr"] = float(opt.param_groups[0]["lr"])
+        stopper.end_epoch(rec)
         bar.set_postfix({k: f"{v:.3f}" for k, v in rec.items() if k != "epoch"})
         if checkpoint_path is not None and ctx.is_rank0:
-            training_state = {**state, "model": copy.deepcopy(model.state_dict()), "optimizer": opt.state_dict(),
+            training_state = {**stopper.state, "model": copy.deepcopy(model.state_dict()), "optimizer": opt.state_dict(),
                               "rng": {"torch": torch.get_rng_state(), "numpy": np_rng.bit_generator.state}}
+            if scheduler is not None:
+                training_state["scheduler"] = scheduler.state_dict()
             clf.save(checkpoint_path, training_state=training_state)
-        stop = bool(val_idx) and config.patience is not None and state["bad_epochs"] >= config.patience
-        if distributed.broadcast_flag(stop, ctx):  # rank 0 decides; every rank stops at the same epoch
+        # rank 0 decides; every rank stops at the same epoch
+        if distributed.broadcast_flag(stopper.should_stop(bool(val_idx)), ctx):
             break
     bar.close()
-    if state["best_state"] is not None:
-        model.load_state_dict(state["best_state"])
-    clf.info["history"] = state["history"]
-    clf.info["epochs_run"] = state["epoch"]
-    clf.info["best_epoch"] = state.get("best_epoch", state["epoch"])
+    stopper.restore_best(model)
+    clf.info["history"] = stopper.state["history"]
+    clf.info["epochs_run"] = stopper.state["epoch"]
+    clf.info["best_epoch"] = stopper.best_epoch
+    clf.info["stopped_early"] = stopper.state["epoch"] < config.epochs
     if ctx.active:
         clf.info["distributed"] = {"world_size": ctx.world_size, "backend": ctx.backend, "rank_batch": batch_size,
                                    "rank_shard": len(distributed.shard(np.arange(len(fit_idx)), ctx))}
     if val_idx and calibrate and ctx.is_rank0:
-        lv = clf.logits_from_features([features[i] for i in val_idx])
-        yv = y[val_idx]
-        clf.info["val_ece_raw"] = expected_calibration_error(softmax(lv), yv)
-        clf.temperature = fit_temperature(lv, yv)
-        clf.info["val_ece_calibrated"] = expected_calibration_error(softmax(lv, clf.temperature), yv)
+        _calibrate(clf, val_feats, yv)
     if checkpoint_path is not None and ctx.is_rank0:
         # keeps the last epoch's training state, so a finished run can be extended with resume;
         # keep_training_state=False writes the model alone (a shipped checkpoint: ~4x smaller)
