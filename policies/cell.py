@@ -182,7 +182,8 @@ PATCH_STIFFNESS_RANGE_NPM = (2.0e4, 2.0e5)
 def apply_surface(world, surface) -> None:
     """Make the world's swipe patch behave like `surface` (kinetic mu, restitution, stiffness)."""
     k = float(np.clip(surface.stiffness_n_per_m, *PATCH_STIFFNESS_RANGE_NPM))
-    world.set_surface(surface.mu_kinetic, surface.restitution, which="patch", stiffness_npm=k)
+    world.set_surface(surface.mu_kinetic, surface.restitution, which="patch", stiffness_npm=k,
+                      pad_mu_ratio=surface.pad_mu_ratio)
 
 
 def sim_site(world, robot):

@@ -43,9 +43,8 @@ from perception.recording import Recording, Signal
 from reasoning.errors import ConfigError
 from robots.interface import Robot
 from robots.planning import trapezoid_profile
-from robots.sim.sensors import (MicrophoneConfig, OptoForceConfig, SensorStream, SensorStreams, XelaConfig,
-                                XelaSoundTool, effective_stiffness_n_per_m, optoforce_lateral, pressure_procedure,
-                                synthesize)
+from robots.sim.sensors import (SIGNAL_MODEL_VERSION, OptoForceConfig, SensorStreams, effective_stiffness_n_per_m,
+                                optoforce_lateral, pressure_procedure)
 from robots.sim.surfaces import Surface, get_surface, kerzel_catalog
 
 __all__ = [
@@ -188,7 +187,8 @@ def compliance_from_trace(t_s, force_n, threshold_n: float = 0.625, contact_leve
 def _pressure_recording(surface: Surface, t_s, force_n, cfg: ExploreConfig, *, seed: int, source: str,
                         extra: dict | None = None) -> Recording:
     tc, tt, comp = compliance_from_trace(t_s, force_n, cfg.threshold_n, 4 * cfg.sensor.resolution_n)
-    info = {"material": surface.name, "procedure": "pressure", "compliance_n_per_s": comp,
+    info = {"material": surface.name, "signal_model": SIGNAL_MODEL_VERSION, "procedure": "pressure",
+            "compliance_n_per_s": comp,
             "t_contact_s": tc, "t_threshold_s": tt, "compliance_rating": surface.compliance,
             "texture_rating": surface.texture, "threshold_n": cfg.threshold_n}
     info.update(extra or {})
@@ -267,25 +267,8 @@ def lateral_streams(surface: Surface, t_s, positions_m, normal_force_n, *, seed:
     """The OptoForce's 3-axis reading and its norm for a lateral motion (signal model of
     `robots.sim.sensors.optoforce_lateral`, on a `timeline_rate_hz` internal timeline)."""
     cfg = config or ExploreConfig()
-    sensor = cfg.sensor
-    if cfg.timeline_rate_hz == 44100.0:
-        return optoforce_lateral(surface, t_s, positions_m, normal_force_n, sensor=sensor, seed=seed)
-    # Same construction as optoforce_lateral, on a slower internal timeline (its only
-    # difference); request filed to add the rate as a parameter there.
-    xela = XelaConfig(rate_hz=sensor.rate_hz, noise_counts=0.0, skin_stiffness_n_per_m=sensor.dome_stiffness_n_per_m,
-                      pad_length_m=2 * sensor.dome_radius_m, max_counts=1e12, min_counts=-1e12)
-    tool = XelaSoundTool(xela=xela, accel=None, mic=MicrophoneConfig(rate_hz=cfg.timeline_rate_hz, room_noise_pa=0.0))
-    out = synthesize(surface, t_s, positions_m, normal_force_n, tool=tool, seed=seed)
-    rng = np.random.default_rng([seed, 1])
-    fz = out.streams["normal"].data + rng.normal(0, sensor.noise_n, out.streams["normal"].data.shape)
-    fy = out.streams["friction"].data + rng.normal(0, sensor.noise_n, fz.shape)
-    fx = rng.normal(0, sensor.noise_n, fz.shape)
-    fz, fy, fx = (_quantise(fz, sensor, sensor.normal_capacity_n), _quantise(fy, sensor, sensor.lateral_capacity_n),
-                  _quantise(fx, sensor, sensor.lateral_capacity_n))
-    rate = sensor.rate_hz
-    streams = {"force_norm": SensorStream(np.sqrt(fx ** 2 + fy ** 2 + fz ** 2), rate, "N"),
-               "friction": SensorStream(fy, rate, "N"), "normal": SensorStream(fz, rate, "N")}
-    return SensorStreams(streams, {}, bool(np.any(fz > 5 * sensor.resolution_n)))
+    return optoforce_lateral(surface, t_s, positions_m, normal_force_n, sensor=cfg.sensor, seed=seed,
+                             timeline_rate_hz=cfg.timeline_rate_hz)
 
 
 def _lateral_recording(surface: Surface, t_s, positions_m, normal_force_n, cfg: ExploreConfig, *, seed: int,
@@ -296,7 +279,8 @@ def _lateral_recording(surface: Surface, t_s, positions_m, normal_force_n, cfg: 
     if len(norm) < n:
         raise ConfigError(f"lateral motion gave {len(norm)} samples; expected {n} ({cfg.duration_s} s at "
                           f"{cfg.rate_hz} Hz): the motion log is too short")
-    info = {"material": surface.name, "procedure": "lateral", "feedback": bool(feedback),
+    info = {"material": surface.name, "signal_model": SIGNAL_MODEL_VERSION, "procedure": "lateral",
+            "feedback": bool(feedback),
             "pre_slide_force_n": float(pre_slide_n), "compliance_rating": surface.compliance,
             "texture_rating": surface.texture, "threshold_n": cfg.threshold_n}
     info.update(extra or {})
@@ -377,7 +361,8 @@ def prepare_sim_sample(world, surface: Surface, config: ExploreConfig | None = N
     """Put `surface` on the simulated patch: PyBullet contact stiffness = dome in series with the
     sample (the arm then feels what the OptoForce dome feels), friction = the sample's."""
     cfg = config or ExploreConfig()
-    world.set_surface(surface.mu_kinetic, surface.restitution, which="patch", stiffness_npm=cfg.dome_stiffness(surface))
+    world.set_surface(surface.mu_kinetic, surface.restitution, which="patch", stiffness_npm=cfg.dome_stiffness(surface),
+                      pad_mu_ratio=surface.pad_mu_ratio)
 
 
 def _reading(robot: Robot, normal: np.ndarray, rng: np.random.Generator, sensor: OptoForceConfig) -> float:

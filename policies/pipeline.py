@@ -212,6 +212,7 @@ def _perceive_xela(cfg: PipelineConfig, report: PipelineReport, stage: _Stages, 
     from policies.force_sensing import check_classifier_for, checkpoint_kind
     from policies.locate import place_tool
     from policies.record import RecordConfig, SwipeSite, record_swipe
+    from robots.sim.sensors import XelaSoundTool
     from robots.model import cache_dir
     from robots.sim.world import World
     from robots.sim_ur5 import SimUR5
@@ -261,7 +262,8 @@ def _perceive_xela(cfg: PipelineConfig, report: PipelineReport, stage: _Stages, 
 
         def swipe():
             rec, rep = record_swipe(cell.robot, site, surface, cfg.seed * 101 + k, rec_cfg,
-                                    patch_origin_m=cell.world.config.patch_center_xy_m)
+                                    patch_origin_m=cell.world.config.patch_center_xy_m,
+                                    tool=None if cfg.noise else XelaSoundTool.ideal())
             if not rec.contact:
                 raise CurlbotError(f"swipe {k + 1} lost contact with the surface (recording flagged "
                                    "contact=False); nothing to classify")

@@ -296,19 +296,22 @@ def swipe_passes(robot: Robot, site: SwipeSite, config: RecordConfig | None = No
 
 
 def record_swipe(robot: Robot, site: SwipeSite, surface, seed: int, config: RecordConfig | None = None,
-                 patch_origin_m=(0.0, 0.0)) -> tuple[Recording, SwipeReport]:
+                 patch_origin_m=(0.0, 0.0), tool=None) -> tuple[Recording, SwipeReport]:
     """Both passes over `surface` (a `robots.sim.surfaces.Surface` or its name: what the signal
-    model renders) and their `Recording`: sound from the sound pass, the rest from the haptic one."""
+    model renders) and their `Recording`: sound from the sound pass, the rest from the haptic one.
+    `tool`: the signal model's `XelaSoundTool` (default: the honest one; `XelaSoundTool.ideal()`
+    for `--no-noise`)."""
     from policies.signals import recording_from_swipe_log
 
     cfg = config or RecordConfig()
     rep = swipe_passes(robot, site, cfg)
     mods = tuple(cfg.modalities)
     haptic_mods = tuple(m for m in mods if m != "sound") or ("normal",)
-    rec = recording_from_swipe_log(rep.haptic, surface, seed, modalities=haptic_mods, patch_origin_m=patch_origin_m)
+    rec = recording_from_swipe_log(rep.haptic, surface, seed, modalities=haptic_mods, patch_origin_m=patch_origin_m,
+                                   tool=tool)
     if "sound" in mods:
         snd = recording_from_swipe_log(rep.sound, surface, seed + 1, modalities=("sound",),
-                                       patch_origin_m=patch_origin_m)
+                                       patch_origin_m=patch_origin_m, tool=tool)
         rec = rec.with_signals(sound=snd.signals["sound"])
     rec.signals = {m: rec.signals[m] for m in mods if m in rec.signals}
     rec.speed_mps, rec.force_n = rep.speed_mps, rep.normal_force_n

@@ -19,8 +19,8 @@ import numpy as np
 from perception.recording import Recording, Signal
 from reasoning.errors import ConfigError
 from robots.planning import trapezoid_profile
-from robots.sim.sensors import (OptoForceConfig, SensorStreams, XelaSoundTool, effective_stiffness_n_per_m,
-                                optoforce_lateral, pressure_procedure, synthesize)
+from robots.sim.sensors import (SIGNAL_MODEL_VERSION, OptoForceConfig, SensorStreams, XelaSoundTool,
+                                effective_stiffness_n_per_m, optoforce_lateral, pressure_procedure, synthesize)
 from robots.sim.surfaces import Surface, get_surface
 
 __all__ = [
@@ -101,7 +101,7 @@ def recording_from_streams(out: SensorStreams, surface: Surface, *, seed: int, s
         raise ConfigError(f"modalities {missing} were not synthesised; available: {sorted(out.streams)}")
     signals = {m: Signal(np.asarray(out.streams[m].data, dtype=float), float(out.streams[m].rate_hz),
                          out.streams[m].unit) for m in modalities}
-    info = {"material": surface.name, "surface_source": surface.source}
+    info = {"material": surface.name, "surface_source": surface.source, "signal_model": SIGNAL_MODEL_VERSION}
     if out.raw:
         info["xela_normal_counts_max"] = float(np.max(out.raw["normal"]))
         info["xela_friction_counts_range"] = [float(np.min(out.raw["friction"])), float(np.max(out.raw["friction"]))]
@@ -203,6 +203,7 @@ def kerzel_recording(surface: Surface | str, seed: int, *, sensor: OptoForceConf
     return Recording(signals=signals, surface=surface.name, category=surface.category, tool="optoforce(sim)",
                      speed_mps=float(np.pi * radius_m / duration_s), force_n=press_n, seed=int(seed),
                      source="kerzel-sim", contact=out.contact,
-                     extra={"material": surface.name, "compliance": surface.compliance, "texture": surface.texture,
+                     extra={"material": surface.name, "signal_model": SIGNAL_MODEL_VERSION,
+                            "compliance": surface.compliance, "texture": surface.texture,
                             "compliance_n_per_s": pressure.compliance_n_per_s,
                             "time_to_threshold_s": pressure.time_to_threshold_s})

@@ -114,6 +114,7 @@ def _full_sim(per_category: int, seed: int, progress: bool) -> dict | str:
         return f"skipped: SimUR5 not available ({type(exc).__name__}: {exc})"
     from tqdm import tqdm
     from policies.bulk import generate
+    from perception.friction import friction_ratio
     from policies.signals import recording_from_swipe_log
     from robots.sim.surfaces import CATEGORIES, catalog, surfaces_of
     chosen = [s for c in CATEGORIES for s in surfaces_of(c)[:per_category]]
@@ -123,16 +124,14 @@ def _full_sim(per_category: int, seed: int, progress: bool) -> dict | str:
         origin = robot.world.config.patch_center_xy_m
         for i, surface in enumerate(tqdm(chosen, desc="arm swipes", disable=not progress, leave=False)):
             robot.world.set_surface(surface.mu_kinetic, surface.restitution, which="patch",
-                                    stiffness_npm=surface.stiffness_n_per_m)
+                                    stiffness_npm=surface.stiffness_n_per_m, pad_mu_ratio=surface.pad_mu_ratio)
             t0 = time.perf_counter()
             log = robot.swipe()
             t1 = time.perf_counter()
             rec = recording_from_swipe_log(log, surface, seed=seed * 1000 + i, patch_origin_m=origin)
             t_syn.append(time.perf_counter() - t1)
             t_arm.append(t1 - t0)
-            fn, fr = rec.signals["normal"].data, rec.signals["friction"].data
-            m = fn > 0.5 * np.median(fn[fn > 0.1]) if np.any(fn > 0.1) else fn > 0
-            mu_err.append(abs(fr[m].mean() / fn[m].mean() - surface.mu_kinetic) / surface.mu_kinetic)
+            mu_err.append(friction_ratio(rec) / surface.mu_kinetic)
             arm.append(rec)
     finally:
         robot.world.close()
@@ -140,7 +139,7 @@ def _full_sim(per_category: int, seed: int, progress: bool) -> dict | str:
     fresh = generate(chosen, 1, seed + 12, modalities=("sound",), progress=progress)
     out = {"surfaces": len(chosen), "arm_swipe_wall_s": float(np.mean(t_arm)),
            "synthesis_s_per_arm_swipe": float(np.mean(t_syn)),
-           "friction_ratio_rel_error_max": float(np.max(mu_err)),
+           "arm_friction_ratio_over_block_mu": _quantiles(mu_err),
            "arm_recordings_with_contact": int(sum(r.contact for r in arm))}
     for label, framing in FRAMINGS.items():
         feats = lambda recs: np.stack([mfcc_stats(r.signals["sound"].data, r.signals["sound"].rate_hz, framing)  # noqa: E731
@@ -150,6 +149,46 @@ def _full_sim(per_category: int, seed: int, progress: bool) -> dict | str:
                                                                            [r.category for r in fresh]),
                       "bulk_trained_on_arm": train_test_nearest_centroid(Xtr, cats, feats(arm),
                                                                           [r.category for r in arm])}
+    return out
+
+
+def _quantiles(x) -> dict:
+    x = np.asarray(x, dtype=float)
+    return {"n": int(len(x)), "min": float(x.min()), "p10": float(np.percentile(x, 10)),
+            "median": float(np.median(x)), "p90": float(np.percentile(x, 90)), "max": float(x.max())}
+
+
+def _friction_ratio(seed: int, progress: bool) -> dict:
+    """The swipe's measured friction ratio against the block's mu, over the whole catalog.
+
+    One bulk swipe per catalog surface, pressed like the arm (1 N), with the honest tool (the
+    pad's own friction, calibration error, per-track texture) and with the ideal one
+    (`XelaSoundTool.ideal()`, signal model 1's sensors: ratio = block mu). The prior's spread is
+    compared on log(ratio / block mu / category median ratio): `PadFrictionPrior.sigma_log` plus
+    the per-swipe spread and the calibration's gain error.
+    """
+    from perception.friction import friction_ratio
+    from policies.bulk import BulkConfig, generate
+    from robots.sim.sensors import SensorRealism, XelaSoundTool
+    from robots.sim.surfaces import PAD_FRICTION_PRIORS, catalog
+    surfaces = list(catalog().values())
+    out: dict = {"surfaces": len(surfaces)}
+    for label, tool in (("honest", XelaSoundTool()), ("ideal", XelaSoundTool.ideal())):
+        recs = generate(surfaces, 1, seed + 21, modalities=("friction", "normal"), progress=progress, tool=tool,
+                        config=BulkConfig(press_n=1.0))
+        by = {s.name: s for s in surfaces}
+        q = np.array([friction_ratio(r) / by[r.surface].mu_kinetic for r in recs])
+        med = np.array([PAD_FRICTION_PRIORS[r.category].median_ratio for r in recs])
+        out[label] = {"ratio_over_block_mu": _quantiles(q),
+                      "sigma_log_about_prior_median": float(np.std(np.log(q / med))),
+                      "corr_ratio_vs_block_mu": float(np.corrcoef([friction_ratio(r) for r in recs],
+                                                                  [by[r.surface].mu_kinetic for r in recs])[0, 1])}
+    real = SensorRealism()
+    out["prior"] = {"median_ratio_by_category": {c: p.median_ratio for c, p in PAD_FRICTION_PRIORS.items()},
+                    "sigma_log": PAD_FRICTION_PRIORS["wood"].sigma_log,
+                    "expected_sigma_log_with_swipe_and_gain_error": float(np.sqrt(
+                        PAD_FRICTION_PRIORS["wood"].sigma_log ** 2 + real.pad_mu_swipe_sigma ** 2
+                        + 2 * real.xela_gain_sigma ** 2))}
     return out
 
 
@@ -189,6 +228,7 @@ def _lmt_separability(folder: str) -> dict | str:
 def run(args: argparse.Namespace) -> dict:
     torch.set_num_threads(1)
     result = {"synthesis": _timing(args.timing_swipes)}
+    result["friction_ratio"] = _friction_ratio(args.seed, not args.no_progress)
     result["sim_catalog"] = _sim_separability(args.takes, args.seed, not args.no_progress)
     result["full_sim"] = (_full_sim(args.full_sim_per_category, args.seed, not args.no_progress)
                           if args.full_sim_per_category > 0 else "skipped: --full-sim-per-category 0")

@@ -31,6 +31,7 @@ Nothing here knows about `perception`: the result is a `SensorStreams` of plain 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -38,9 +39,11 @@ import numpy as np
 from scipy import signal as sps
 
 from reasoning.errors import ConfigError
-from robots.sim.surfaces import Surface
+from robots.sim.surfaces import V_REF_MPS, Surface
 
 __all__ = [
+    "SIGNAL_MODEL_VERSION",
+    "SensorRealism",
     "XelaCalibration",
     "XelaConfig",
     "MicrophoneConfig",
@@ -53,6 +56,7 @@ __all__ = [
     "PressureResult",
     "surface_profile",
     "synthesize",
+    "optoforce_tool",
     "optoforce_lateral",
     "pressure_procedure",
     "effective_stiffness_n_per_m",
@@ -61,6 +65,70 @@ __all__ = [
 ]
 
 AUDIO_RATE_HZ = 44100.0
+
+#: Version of the signal model below. Recordings carry it (`extra["signal_model"]`) and so do
+#: the checkpoints trained on them: materials keep their names when the priors change, so a
+#: name cannot tell a model trained on another simulator. "1": the first model (the pad's
+#: friction equal to the block's, ideal calibration, one texture realisation per surface, no
+#: arm noise). "2": `SensorRealism` (issue 14).
+SIGNAL_MODEL_VERSION = "2"
+
+
+@dataclass(frozen=True)
+class SensorRealism:
+    """What makes the simulated tool a lab instrument rather than an ideal one (issue 14).
+
+    On by default; `SensorRealism.off()` (the `--no-noise` switch) gives the ideal tool of
+    signal model 1 for physics tests. Per swipe (drawn from the swipe's seed, on a stream of
+    its own so the other noise is unchanged):
+
+    - pad friction: the pad's friction is its own pairing (`Surface.pad_mu_at`, always on: it is
+      physics, not noise); on top, `pad_mu_swipe_sigma` [-] log-normal spread per swipe
+      (skin contamination, humidity, wear; our assumption: a few per cent, as repeated
+      elastomer friction measurements scatter);
+    - XELA calibration (the tool is modelled as ONE taxel, kept so: the counts-to-newton map
+      is one gain and one offset per axis): XELA does not calibrate its uSkin modules ("any
+      calibration would be valid only for the same contact shape", XR1944 instruction manual,
+      2020), so the project's fixed 1,000 counts/N is wrong by a gain error of
+      `xela_gain_sigma` [-] per swipe and axis (our assumption: 5 %); the in-air zero differs
+      from the calibration's by `xela_offset_sigma_counts` (the paper quotes "~38,000" and
+      "~16,300" in air, i.e. to a few hundred counts; the residual after the recording policy's
+      threshold-based contact detection, our assumption: 40 counts = 40 mN) and drifts
+      linearly over the swipe by `xela_drift_sigma_counts_per_s` (Hall-effect skins drift with
+      temperature: Tomo et al., Sensors 16 (2016) 1209, evaluated and compensated that drift;
+      uncompensated here: 15 counts/s, our assumption);
+    - texture: the material's height spectrum is a random field, so every swipe's track sees its
+      own realisation of it (`texture_per_track`) and its periodic components their own phase;
+      a new swipe of a training material no longer replays what the model was trained on;
+    - arm noise at the microphone: the UR5's joint motors and harmonic-drive gears, heard by a
+      microphone on the tool. UR's e-Series data sheets give the arm's noise as "less than
+      65 dB(A)" (the maximum, at speed); at the slow 0.25 m/s swipe we assume
+      `motor_noise_pa_at_ref` = 6.3e-3 Pa (50 dB SPL) at `motor_ref_speed_mps`, scaling with the
+      tool speed (20 log10 v): broadband (pink, 100 Hz-6 kHz) plus gear-mesh tones at
+      2 x 200 teeth x the wave generator's rate (gear ratio 101, joint rate = tool speed /
+      0.5 m reach): about 3.2 kHz and its second harmonic at the swipe speed;
+    - room: `lab_noise_pa` added to the microphone's quiet-room floor (HVAC and computers:
+      a lab at ~40 dB SPL, 2e-3 Pa, against the 30 dB quiet room of `MicrophoneConfig`).
+    """
+
+    enabled: bool = True
+    pad_mu_swipe_sigma: float = 0.03
+    xela_gain_sigma: float = 0.05
+    xela_offset_sigma_counts: float = 40.0
+    xela_drift_sigma_counts_per_s: float = 15.0
+    texture_per_track: bool = True
+    motor_noise_pa_at_ref: float = 6.3e-3
+    motor_ref_speed_mps: float = 0.25
+    motor_tone_fraction: float = 0.5          # share of the motor noise's rms in the mesh tones [-]
+    gear_ratio: float = 101.0
+    flexspline_teeth: int = 200
+    arm_reach_m: float = 0.5
+    lab_noise_pa: float = 1.9e-3
+
+    @classmethod
+    def off(cls) -> "SensorRealism":
+        """The ideal tool (signal model 1's sensors): for physics tests and `--no-noise`."""
+        return cls(enabled=False)
 
 
 @dataclass(frozen=True)
@@ -143,12 +211,14 @@ class XelaSoundTool:
     body acceleration [-]; force_ref_n: press at which vibration coupling is 1 [N];
     microslip_rms_m: the pad's own micro-slip "roughness" (so even float glass is heard) at
     mu = 0.3 [m]; radiation_pa_per_mps2: vibration -> sound pressure at the microphone [Pa s^2/m];
-    contact_force_n: below this normal force [N] nothing slides or sounds.
+    contact_force_n: below this normal force [N] nothing slides or sounds; realism: what makes it
+    a lab instrument (`SensorRealism`; `XelaSoundTool.ideal()` switches it off).
     """
 
     xela: XelaConfig = field(default_factory=XelaConfig)
     mic: MicrophoneConfig = field(default_factory=MicrophoneConfig)
     accel: AccelConfig | None = field(default_factory=AccelConfig)
+    realism: SensorRealism = field(default_factory=SensorRealism)
     tip_radius_m: float = 15e-6
     transmissibility: float = 0.02
     force_ref_n: float = 2.0
@@ -157,6 +227,11 @@ class XelaSoundTool:
     radiation_pa_per_mps2: float = 6e-4
     direct_gain: float = 1.0
     contact_force_n: float = 0.05
+
+    @classmethod
+    def ideal(cls, **kwargs) -> "XelaSoundTool":
+        """The tool without `SensorRealism` (the pad's own friction pairing stays: it is physics)."""
+        return cls(realism=SensorRealism.off(), **kwargs)
 
 
 @dataclass(frozen=True)
@@ -226,13 +301,18 @@ def contact_scale_m(surface: Surface, tip_radius_m: float, force_ref_n: float = 
 @lru_cache(maxsize=12)
 def surface_profile(surface: Surface, length_m: float = 0.6, dx_m: float = 2.5e-6,
                     tip_radius_m: float = 15e-6, pad_length_m: float = 4.7e-3,
-                    microslip_rms_m: float = 0.03e-6, microslip_corr_m: float = 8e-6) -> Profile:
-    """The random part of `surface`'s profile (fixed realisation: seeded by the surface itself)."""
+                    microslip_rms_m: float = 0.03e-6, microslip_corr_m: float = 8e-6,
+                    realisation: int = 0) -> Profile:
+    """The random part of `surface`'s profile: realisation `realisation` of its spectrum.
+
+    0 is the surface's own fixed realisation (seeded by the surface alone, signal model 1);
+    any other integer is another track of the same material (same spectrum, new heights).
+    """
     if length_m <= 0 or dx_m <= 0:
         raise ConfigError(f"profile length {length_m} m / step {dx_m} m; expected positive values")
     n = 1 << int(np.ceil(np.log2(length_m / dx_m + 1)))
     k = 2 * np.pi * np.fft.rfftfreq(n, dx_m)  # [rad/m]
-    rng = np.random.default_rng(surface.seed)
+    rng = np.random.default_rng(surface.seed if realisation == 0 else [surface.seed, int(realisation)])
     white = rng.standard_normal(len(k)) + 1j * rng.standard_normal(len(k))
     white[0] = 0.0
     micro = microslip_rms_m * surface.mu_kinetic / 0.3
@@ -368,6 +448,34 @@ def modal_response(surface: Surface, f_hz: np.ndarray, direct_gain: float) -> np
     return h
 
 
+def _arm_and_lab_noise(rr: np.random.Generator, t: np.ndarray, p: np.ndarray, ta: np.ndarray, fs: float,
+                       real: SensorRealism) -> np.ndarray:
+    """The arm's motor/gear noise and the lab's noise at the tool's microphone [Pa] (SensorRealism).
+
+    Level follows the tool's speed along its whole path (air moves too): pressure ~ v / v_ref.
+    Broadband part: pink noise band-limited to 100 Hz-6 kHz; tonal part: the harmonic drive's
+    mesh frequency 2 N_teeth f_wg with f_wg = (v / reach) x gear ratio / (2 pi), and its second
+    harmonic at half the amplitude.
+    """
+    n = len(ta)
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1) / np.diff(t)
+    v_knots = np.concatenate([[seg[0]], 0.5 * (seg[1:] + seg[:-1]), [seg[-1]]]) if len(seg) > 1 else np.full(len(t), seg[0])
+    v_tool = np.interp(ta, t, v_knots)
+    level = real.motor_noise_pa_at_ref * np.clip(v_tool / real.motor_ref_speed_mps, 0.0, 8.0)
+    broad = _pink(rr, n, fs, 1.0)
+    sos = sps.butter(2, [100.0, min(6000.0, 0.45 * fs)], btype="band", fs=fs, output="sos")
+    broad = sps.sosfilt(sos, broad)
+    broad /= np.std(broad) + 1e-30
+    f_mesh = 2 * real.flexspline_teeth * (v_tool / real.arm_reach_m) * real.gear_ratio / (2 * np.pi)
+    phase = 2 * np.pi * np.cumsum(f_mesh) / fs + rr.uniform(0, 2 * np.pi)
+    tones = (np.sin(phase) + 0.5 * np.sin(2 * phase + rr.uniform(0, 2 * np.pi))) / np.sqrt(0.5 + 0.125)
+    tones = np.where(f_mesh < 0.45 * fs, tones, 0.0)
+    a = np.sqrt(real.motor_tone_fraction)
+    motor = level * (a * tones + np.sqrt(1 - real.motor_tone_fraction) * broad)
+    lab = _pink(rr, n, fs, real.lab_noise_pa) if real.lab_noise_pa > 0 else 0.0
+    return motor + lab
+
+
 def synthesize(surface: Surface, t_s, positions_m, normal_force_n, *, tool: XelaSoundTool | None = None,
                seed: int = 0, patch_origin_m=(0.0, 0.0), keep_truth: bool = False) -> SensorStreams:
     """The XELA-Sound tool's signals for one swipe over `surface`.
@@ -382,6 +490,11 @@ def synthesize(surface: Surface, t_s, positions_m, normal_force_n, *, tool: Xela
     tool = tool or XelaSoundTool()
     t, p, fn_in = _validate_inputs(t_s, positions_m, normal_force_n)
     rng = np.random.default_rng(seed)
+    real = tool.realism
+    # realism draws on a stream of its own: with it off, every other sample is as in model 1
+    rr = np.random.default_rng([int(seed), 14])
+    realisation = int(rr.integers(1, 2 ** 31 - 1)) if real.enabled and real.texture_per_track else 0
+    pad_factor = float(np.exp(real.pad_mu_swipe_sigma * rr.standard_normal())) if real.enabled else 1.0
     fs = tool.mic.rate_hz
     n_a = int(np.floor((t[-1] - t[0]) * fs)) + 1
     ta = t[0] + np.arange(n_a) / fs
@@ -403,14 +516,14 @@ def synthesize(surface: Surface, t_s, positions_m, normal_force_n, *, tool: Xela
     need = u0 + path_len + 0.02
     length = 0.6 if need <= 0.6 else 0.3 * np.ceil(need / 0.3)
     prof = surface_profile(surface, length, 2.5e-6, tool.tip_radius_m, tool.xela.pad_length_m,
-                           tool.microslip_rms_m, tool.microslip_corr_m)
+                           tool.microslip_rms_m, tool.microslip_corr_m, realisation)
     u = u0 + s
     grid = np.arange(len(prof.pad_height_m)) * prof.dx_m
     h_pad = np.interp(u, grid, prof.pad_height_m)
     slope = np.interp(u, grid, prof.pad_slope)
     curv = np.interp(u, grid, prof.tip_curvature_per_m)
     ph, psl, pcv = _periodic(surface, u, contact_scale_m(surface, tool.tip_radius_m), tool.xela.pad_length_m,
-                             surface.seed + 1)
+                             surface.seed + 1 if realisation == 0 else [surface.seed + 1, realisation])
     h_pad += ph
     slope += psl
     curv += pcv
@@ -418,20 +531,27 @@ def synthesize(surface: Surface, t_s, positions_m, normal_force_n, *, tool: Xela
     # --- forces
     k_series = effective_stiffness_n_per_m(surface.stiffness_n_per_m, tool.xela.skin_stiffness_n_per_m)
     normal = np.where(in_contact, np.maximum(fn + k_series * (h_pad - h_pad[in_contact].mean() if in_contact.any() else 0.0), 0.0), 0.0)
-    mu = surface.mu_at(v)
+    # The pad's friction on the surface, not the block's (Surface.pad_mu_at; signal model 1 and
+    # the ideal tool: the block's). The stick-slip excess scales alike.
+    if real.enabled:
+        mu = pad_factor * surface.pad_mu_at(v)
+        mu_k_ref = pad_factor * float(surface.pad_mu_at(V_REF_MPS))
+        mu_s = pad_factor * surface.pad_mu_static
+    else:
+        mu, mu_k_ref, mu_s = surface.mu_at(v), surface.mu_kinetic, surface.mu_static
     sliding_f = mu * normal + normal * slope
     # stick-slip while sliding: a zero-mean sawtooth, slow load / sudden release, with the
     # spatial period the pad's shear spring needs to store (mu_s - mu_k) F_n
     f_mean = float(np.mean(normal[in_contact])) if in_contact.any() else 0.0
-    excess = max(surface.mu_static - surface.mu_kinetic, 1e-3)
+    excess = max(mu_s - mu_k_ref, 1e-3)
     d_ss = max(excess * max(f_mean, 0.1) / tool.xela.tangential_stiffness_n_per_m, 20e-6)
     saw = np.mod(u / d_ss, 1.0) - 0.5
     f_ss = surface.stick_slip * excess * normal * saw
     sliding_f = sliding_f + f_ss
     # initial stick (Kerzel Fig. 3): shear spring loads with the travel until mu_s F_n
     stick_f = tool.xela.tangential_stiffness_n_per_m * s
-    broke = np.maximum.accumulate(in_contact & (s > 0) & (stick_f >= surface.mu_static * normal)) | (s > 5e-3)
-    friction = np.where(in_contact, np.where(broke, sliding_f, np.minimum(stick_f, surface.mu_static * normal)), 0.0)
+    broke = np.maximum.accumulate(in_contact & (s > 0) & (stick_f >= mu_s * normal)) | (s > 5e-3)
+    friction = np.where(in_contact, np.where(broke, sliding_f, np.minimum(stick_f, mu_s * normal)), 0.0)
 
     # --- vibration at the tip [m/s^2]
     coupling = np.sqrt(np.maximum(normal, 0.0) / tool.force_ref_n)
@@ -450,6 +570,8 @@ def synthesize(surface: Surface, t_s, positions_m, normal_force_n, *, tool: Xela
     sound_clean = np.fft.irfft(spec * modal_response(surface, fr, tool.direct_gain), n_fft)[:n_a]
     sound_clean *= tool.radiation_pa_per_mps2
     sound = sound_clean + _pink(rng, n_a, fs, tool.mic.room_noise_pa)
+    if real.enabled and (real.motor_noise_pa_at_ref > 0 or real.lab_noise_pa > 0):
+        sound = sound + _arm_and_lab_noise(rr, t, p, ta, fs, real)
     lsb = 2 * tool.mic.full_scale_pa / 2 ** tool.mic.bits
     sound = np.clip(np.round(sound / lsb) * lsb, -tool.mic.full_scale_pa, tool.mic.full_scale_pa - lsb)
 
@@ -469,7 +591,12 @@ def synthesize(surface: Surface, t_s, positions_m, normal_force_n, *, tool: Xela
     raw = {}
     for axis, force, offset_err in (("normal", normal_b, xc.normal_offset_error_counts),
                                     ("friction", friction_b, xc.friction_offset_error_counts)):
-        counts = cal.counts_from_n(force, axis) + offset_err + xc.drift_counts_per_s * (tb - t[0])
+        gain, drift = 1.0, xc.drift_counts_per_s
+        if real.enabled:   # this swipe's calibration error (SensorRealism)
+            gain = 1.0 + real.xela_gain_sigma * rr.standard_normal()
+            offset_err = offset_err + real.xela_offset_sigma_counts * rr.standard_normal()
+            drift = drift + real.xela_drift_sigma_counts_per_s * rr.standard_normal()
+        counts = cal.counts_from_n(gain * force, axis) + offset_err + drift * (tb - t[0])
         counts = counts + rng.normal(0.0, xc.noise_counts, counts.shape)
         raw[axis] = np.clip(np.round(counts), xc.min_counts, xc.max_counts)
     contact = bool(np.any(raw["normal"] > xc.contact_threshold_counts))
@@ -482,18 +609,37 @@ def synthesize(surface: Surface, t_s, positions_m, normal_force_n, *, tool: Xela
     return SensorStreams(streams, raw, contact, truth)
 
 
+def optoforce_tool(sensor: OptoForceConfig, timeline_rate_hz: float = AUDIO_RATE_HZ,
+                   realism: SensorRealism | None = None) -> XelaSoundTool:
+    """The signal model's tool for Kerzel's OptoForce dome: its stiffness and size, no microphone.
+
+    Of `SensorRealism` it keeps what belongs to the contact (the pad's friction pairing and its
+    per-swipe spread, the per-track texture) and drops what belongs to the XELA and the
+    microphone (calibration errors, arm and lab noise): the OMD comes factory-calibrated and is
+    read in newtons, its own noise and resolution are `OptoForceConfig`'s.
+    """
+    real = SensorRealism() if realism is None else realism
+    real = dataclasses.replace(real, xela_gain_sigma=0.0, xela_offset_sigma_counts=0.0,
+                               xela_drift_sigma_counts_per_s=0.0, motor_noise_pa_at_ref=0.0, lab_noise_pa=0.0)
+    xela = XelaConfig(rate_hz=sensor.rate_hz, noise_counts=0.0, skin_stiffness_n_per_m=sensor.dome_stiffness_n_per_m,
+                      pad_length_m=2 * sensor.dome_radius_m, max_counts=1e12, min_counts=-1e12)
+    return XelaSoundTool(xela=xela, accel=None, mic=MicrophoneConfig(rate_hz=timeline_rate_hz, room_noise_pa=0.0),
+                         realism=real)
+
+
 def optoforce_lateral(surface: Surface, t_s, positions_m, normal_force_n, *,
-                      sensor: OptoForceConfig | None = None, seed: int = 0) -> SensorStreams:
+                      sensor: OptoForceConfig | None = None, seed: int = 0,
+                      timeline_rate_hz: float = AUDIO_RATE_HZ, realism: SensorRealism | None = None) -> SensorStreams:
     """Kerzel's lateral-motion HEP: 3-axis force at 100 Hz and its Euclidean norm (seed 000, Sec. IV-C2).
 
     The dome is far larger than the fine texture, so it feels friction, stick-slip and the
     coarse relief only; readings are quantised to the 2.5 mN resolution and clip at capacity.
-    Streams: "force_norm" [N], plus "friction" and "normal" [N].
+    Streams: "force_norm" [N], plus "friction" and "normal" [N]. `timeline_rate_hz`: the internal
+    timeline the contact is integrated on (44.1 kHz by default; slower is cheaper and loses only
+    texture far above the sensor's 100 Hz).
     """
     sensor = sensor or OptoForceConfig()
-    xela = XelaConfig(rate_hz=sensor.rate_hz, noise_counts=0.0, skin_stiffness_n_per_m=sensor.dome_stiffness_n_per_m,
-                      pad_length_m=2 * sensor.dome_radius_m, max_counts=1e12, min_counts=-1e12)
-    tool = XelaSoundTool(xela=xela, accel=None, mic=MicrophoneConfig(room_noise_pa=0.0))
+    tool = optoforce_tool(sensor, timeline_rate_hz, realism)
     out = synthesize(surface, t_s, positions_m, normal_force_n, tool=tool, seed=seed)
     rng = np.random.default_rng([seed, 1])
     fz = out.streams["normal"].data + rng.normal(0, sensor.noise_n, out.streams["normal"].data.shape)

@@ -60,6 +60,8 @@ __all__ = [
     "surface_names",
     "surfaces_of",
     "draw_unseen",
+    "PadFrictionPrior",
+    "PAD_FRICTION_PRIORS",
 ]
 
 #: The eight MTCNN / LMT Haptic Material categories (seed 001, Fig. 4(a)), in the paper's order.
@@ -167,6 +169,51 @@ CATEGORY_PRIORS: dict[str, CategoryPrior] = {
         _r(200, 1700, "Hz", True), _r(0.005, 0.03, "-", True), _r(0.5, 1.3, "-"), _r(0.35, 0.75, "-")),
 }
 
+@dataclass(frozen=True)
+class PadFrictionPrior:
+    """How the tool pad's friction on a material relates to the curling block's (issue 14).
+
+    The XELA skin and the OptoForce dome are silicone elastomers; the curling block is a hard
+    polymer. Their friction on the same counterface differs, and not by one factor: on smooth,
+    hard counterfaces (glass, polished metal, glazed ceramic) silicone's friction is dominated
+    by adhesion over a large real contact area and runs high (silicone is "naturally tacky, a
+    coefficient of friction of approximately 1.0 in many cases"; across counterfaces and
+    finishes it ranges "from less than 0.25 to more than 0.75": NuSil's static/kinetic COF
+    study of coated vs uncoated silicone; adhesion controlling the real contact area on smooth
+    substrates: B. N. J. Persson, "Silicone rubber adhesion and sliding friction", Tribology
+    Letters 62 (2016) 34), while on rough or soft counterfaces (sawn wood, stone, paper, foam)
+    hysteresis dominates and the ratio to a hard polymer's friction (handbook 0.2-0.6, the
+    module doc) is smaller. Our reading of those sources, fixed before any benchmark ran on it:
+    ratio = pad mu / block mu is log-normal per material, `median_ratio` per category and
+    `sigma_log` = 0.2 for all (one sigma = x1.22: the 0.25..0.75 spread of one elastomer over
+    counterfaces of a similar class), truncated at +-2.5 sigma; the pad's mu is kept in
+    `PAD_MU_BOUNDS`. Drawn from a stream of its own (the material's name), so adding it moved
+    no other parameter of any surface.
+    """
+
+    median_ratio: float
+    sigma_log: float = 0.2
+
+    def draw(self, rng: np.random.Generator) -> float:
+        z = float(np.clip(rng.standard_normal(), -2.5, 2.5))
+        return float(self.median_ratio * np.exp(self.sigma_log * z))
+
+
+#: Per-category pad/block friction priors (`PadFrictionPrior` says where the numbers come from).
+PAD_FRICTION_PRIORS: dict[str, PadFrictionPrior] = {
+    "wood": PadFrictionPrior(1.6),
+    "biodegradable": PadFrictionPrior(1.3),
+    "polymers": PadFrictionPrior(1.6),
+    "ceramics": PadFrictionPrior(2.0),
+    "glasses": PadFrictionPrior(2.5),
+    "stones": PadFrictionPrior(1.5),
+    "metals": PadFrictionPrior(2.2),
+    "composites": PadFrictionPrior(1.4),
+}
+#: The pad's kinetic friction stays in [lo, hi] [-] (a tacky silicone tops out near 1.0-1.5).
+PAD_MU_BOUNDS = (0.1, 1.5)
+
+
 #: Kerzel Table I ratings -> stiffness and roughness ranges (seed 000, Sec. IV-D). Styrofoam base
 #: under every sample bounds "low" compliance at ~5e4-3e5 N/m for an 11 mm dome.
 _COMPLIANCE_STIFFNESS = {"low": _r(5e4, 3e5, "N/m", True), "medium": _r(5e3, 3e4, "N/m", True),
@@ -180,13 +227,16 @@ _TEXTURE_ROUGHNESS = {"smooth": (_r(0.05e-6, 2e-6, "m", True), _r(20e-6, 100e-6,
 class Surface:
     """One material patch, in SI units. Frozen and hashable (profiles are cached per surface).
 
-    mu_kinetic: kinetic friction of the curling block (and of the tool's pad) at V_REF_MPS [-];
+    mu_kinetic: kinetic friction of the curling block on it at V_REF_MPS [-] (what the shot needs);
     mu_static: breakaway friction [-] (>= mu_kinetic); mu_v_slope_s_per_m: d mu/d v [s/m];
     stick_slip: strength of stick-slip while sliding [0..1]; stiffness_n_per_m: contact
     stiffness [N/m]; roughness_rms_m / corr_length_m: random height spectrum [m];
     periodic: ((wavelength_m, amplitude_m), ...) regular textures; modal_freqs_hz /
     damping_ratios / modal_gains: the sample's acoustic response; radiation_gain [-];
-    restitution: coefficient of restitution of a hard impact on it [-].
+    restitution: coefficient of restitution of a hard impact on it [-];
+    pad_mu_ratio: the tool's elastomer pad's kinetic friction on it over the block's [-]
+    (`PAD_FRICTION_PRIORS`): friction belongs to a pair, so what the swipe feels is
+    `pad_mu_at(v)`, informative about the block's mu but not equal to it.
     """
 
     name: str
@@ -207,12 +257,22 @@ class Surface:
     compliance: str | None = None    # Kerzel rating, when known
     texture: str | None = None       # Kerzel rating, when known
     source: str = "catalog"          # "catalog", "kerzel" or "drawn(seed=...)"
+    pad_mu_ratio: float = 1.0        # pad-on-surface / block-on-surface kinetic friction [-]
     note: str = field(default="", compare=False)
 
     def mu_at(self, speed_mps):
         """Kinetic friction at sliding speed `speed_mps` [m/s] (linear in v, floored at 0.05) [-]."""
         mu = self.mu_kinetic + self.mu_v_slope_s_per_m * (np.asarray(speed_mps, dtype=float) - V_REF_MPS)
         return np.maximum(mu, 0.05)
+
+    def pad_mu_at(self, speed_mps):
+        """Kinetic friction of the tool's elastomer pad on this surface at `speed_mps` [m/s] [-]."""
+        return np.clip(self.pad_mu_ratio * self.mu_at(speed_mps), PAD_MU_BOUNDS[0], PAD_MU_BOUNDS[1])
+
+    @property
+    def pad_mu_static(self) -> float:
+        """Breakaway friction of the pad on this surface [-] (the block's excess, scaled alike)."""
+        return float(np.clip(self.pad_mu_ratio * self.mu_static, PAD_MU_BOUNDS[0], PAD_MU_BOUNDS[1] * 1.2))
 
     @property
     def seed(self) -> int:
@@ -279,8 +339,10 @@ def _draw(category: str, name: str, rng: np.random.Generator, source: str, **fix
     if unknown:
         raise ConfigError(f"surface {name!r}: unknown parameters {sorted(unknown)}; known: {sorted(values)}")
     values.update(fixed)
+    pad_rng = np.random.default_rng(zlib.crc32(f"pad/{category}/{name}/{source}".encode()))
     return Surface(
         name=name, category=category,
+        pad_mu_ratio=PAD_FRICTION_PRIORS[category].draw(pad_rng),
         periodic=tuple((float(w), float(a)) for w, a in periodic),
         modal_freqs_hz=tuple(float(x) for x in f1 * ratios),
         damping_ratios=damping,

@@ -301,7 +301,8 @@ class World:
             linkParentIndices=[0], linkJointTypes=[p.JOINT_FIXED], linkJointAxis=[(0, 0, 1)],
             physicsClientId=c)
         self._texture_marker(tool, 0, t.marker_id, t.marker_dictionary)
-        # The tool's pad is the XELA sensor skin: friction as the surface sets it (product rule).
+        # The tool's pad is the XELA sensor skin: its friction on a surface is mu_surface x its own
+        # lateralFriction (product rule); set_surface(pad_mu_ratio=...) makes that the pad's mu.
         p.changeDynamics(tool, -1, lateralFriction=1.0, rollingFriction=0.0, spinningFriction=0.0,
                          restitution=0.0, physicsClientId=c)
         return tool
@@ -349,12 +350,16 @@ class World:
 
     # ----------------------------------------------------------------------------- materials
     def set_surface(self, mu: float, restitution: float = 0.5, which: str = "lane",
-                    stiffness_npm: float | None = None, damping_nspm: float | None = None) -> None:
+                    stiffness_npm: float | None = None, damping_nspm: float | None = None,
+                    pad_mu_ratio: float | None = None) -> None:
         """Set the material of the lane, the patch, or both (`which` in lane|patch|both).
 
-        mu [-] is the effective block-on-surface (and tool-on-surface) kinetic friction;
-        restitution [-] is the block-pair restitution alpha for blocks on that surface.
-        stiffness/damping [N/m, N s/m] apply to the patch (default: the config's).
+        mu [-] is the effective block-on-surface kinetic friction; restitution [-] is the
+        block-pair restitution alpha for blocks on that surface. stiffness/damping [N/m, N s/m]
+        apply to the patch (default: the config's). pad_mu_ratio [-]: the tool pad's friction
+        on this surface over the block's (`Surface.pad_mu_ratio`): the tool's lateralFriction,
+        so PyBullet's contact wrench on the pad carries the pad's mu, not the block's (product
+        rule); None keeps the pad's current value (1 at build).
         """
         valid = ("lane", "patch", "both")
         if which not in valid:
@@ -379,6 +384,11 @@ class World:
                               contactDamping=self.config.lane_damping_nspm / n)
             p.changeDynamics(body, -1, **kwargs)
             self.config = replace(self.config, **{name: mat})
+        if pad_mu_ratio is not None:
+            ratio = float(pad_mu_ratio)
+            if not (math.isfinite(ratio) and 0.0 < ratio <= 10.0):
+                raise ConfigError(f"set_surface: pad_mu_ratio={pad_mu_ratio!r}; expected 0 < ratio <= 10")
+            p.changeDynamics(self.tool_id, -1, lateralFriction=ratio, physicsClientId=self.client)
         if "lane" in targets:
             self._block_restitution = math.sqrt(mat.restitution)
             for block in self.blocks:

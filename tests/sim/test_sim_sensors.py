@@ -6,9 +6,11 @@ import numpy as np
 import pytest
 
 from policies.signals import nominal_swipe, recording_from_swipe, recording_from_swipe_log
-from robots.sim.sensors import (AccelConfig, OptoForceConfig, XelaCalibration, XelaSoundTool,
-                                optoforce_lateral, pressure_procedure, synthesize)
-from robots.sim.surfaces import get_surface, kerzel_catalog
+from robots.sim.sensors import (AccelConfig, OptoForceConfig, SensorRealism, XelaCalibration, XelaSoundTool,
+                                optoforce_lateral, pressure_procedure, surface_profile, synthesize)
+from robots.sim.surfaces import CATEGORIES, PAD_FRICTION_PRIORS, catalog, get_surface, kerzel_catalog
+
+IDEAL = XelaSoundTool.ideal()
 
 
 def _steady(times, kin, margin_s=0.05):
@@ -25,10 +27,11 @@ def _centroid_hz(x, rate_hz):
 
 @pytest.mark.parametrize("name", ["pvc_board", "particleboard", "float_glass", "cork_board", "steel_plate",
                                   "ribbed_rubber_mat"])
-def test_friction_over_normal_of_a_steady_swipe_estimates_mu_within_10_percent(name):
+def test_ideal_tool_friction_over_normal_of_a_steady_swipe_is_the_block_mu_within_10_percent(name):
+    # the ideal tool (realism off, signal model 1's sensors): the pad feels the block's friction
     surface = get_surface(name)
     kin = nominal_swipe(surface, press_n=2.5)
-    out = synthesize(surface, kin.t_s, kin.positions_m, kin.normal_force_n, seed=4)
+    out = synthesize(surface, kin.t_s, kin.positions_m, kin.normal_force_n, tool=IDEAL, seed=4)
     fr, fn = out.streams["friction"], out.streams["normal"]
     t = kin.t_s[0] + (np.arange(len(fn.data)) + 0.5) / fn.rate_hz
     m = _steady(t, kin)
@@ -38,6 +41,88 @@ def test_friction_over_normal_of_a_steady_swipe_estimates_mu_within_10_percent(n
     assert abs(ratio - expected) < 0.10 * expected, (name, ratio, expected)
     # and the measured press is the commanded one
     assert fn.data[m].mean() == pytest.approx(2.5, rel=0.1)
+
+
+@pytest.mark.parametrize("name", ["pvc_board", "particleboard", "float_glass", "steel_plate"])
+def test_honest_tool_feels_the_pads_friction_not_the_blocks(name):
+    # friction belongs to a pair: the elastomer pad on pvc is not a pvc block on pvc
+    surface = get_surface(name)
+    kin = nominal_swipe(surface, press_n=2.5)
+    ratios = []
+    for seed in range(4):
+        out = synthesize(surface, kin.t_s, kin.positions_m, kin.normal_force_n, seed=seed)
+        fr, fn = out.streams["friction"], out.streams["normal"]
+        t = kin.t_s[0] + (np.arange(len(fn.data)) + 0.5) / fn.rate_hz
+        m = _steady(t, kin)
+        ratios.append(fr.data[m].mean() / fn.data[m].mean())
+    pad = float(surface.pad_mu_at(kin.speed_mps))
+    block = float(surface.mu_at(kin.speed_mps))
+    assert abs(surface.pad_mu_ratio - 1.0) > 0.2            # these four pair far from 1
+    assert np.median(ratios) == pytest.approx(pad, rel=0.15), (ratios, pad)
+    assert abs(np.median(ratios) - block) > 0.15 * block, (ratios, block)
+    assert np.std(ratios) > 0.005                           # each swipe's calibration differs
+
+
+def test_catalog_pad_friction_ratios_spread_like_their_prior():
+    surfaces = list(catalog().values())
+    z = np.array([np.log(s.pad_mu_ratio / PAD_FRICTION_PRIORS[s.category].median_ratio) for s in surfaces])
+    assert abs(z.mean()) < 0.1 and 0.12 < z.std() < 0.3     # prior sigma_log 0.2, 52 draws
+    assert np.all(np.abs(z) <= 2.5 * 0.2 + 1e-9)             # truncated at 2.5 sigma
+    # drawn from a stream of its own: the same name always pairs the same
+    assert get_surface("oak_plank").pad_mu_ratio == catalog()["oak_plank"].pad_mu_ratio
+    assert set(PAD_FRICTION_PRIORS) == set(CATEGORIES)
+
+
+def test_each_swipe_sees_its_own_texture_realisation_of_the_same_spectrum():
+    surface = get_surface("particleboard")
+    a = surface_profile(surface, realisation=1).pad_height_m
+    b = surface_profile(surface, realisation=2).pad_height_m
+    fixed = surface_profile(surface, realisation=0).pad_height_m
+    assert abs(np.corrcoef(a, b)[0, 1]) < 0.1                # new heights ...
+    assert np.std(a) == pytest.approx(np.std(b), rel=0.1)     # ... same roughness
+    # two honest swipes of the same path see different textures; the ideal tool the fixed one
+    kin = nominal_swipe(surface)
+    ideal = [synthesize(surface, kin.t_s, kin.positions_m, kin.normal_force_n, tool=IDEAL, seed=k,
+                        keep_truth=True).truth["tip_accel_mps2"] for k in (1, 2)]
+    honest = [synthesize(surface, kin.t_s, kin.positions_m, kin.normal_force_n, seed=k,
+                         keep_truth=True).truth["tip_accel_mps2"] for k in (1, 2)]
+    assert np.array_equal(ideal[0], ideal[1])
+    assert abs(np.corrcoef(honest[0], honest[1])[0, 1]) < 0.2
+    assert fixed.shape == a.shape
+
+
+def test_xela_calibration_error_differs_per_swipe_and_the_ideal_tool_has_none():
+    surface = get_surface("particleboard")
+    kin = nominal_swipe(surface, press_n=2.0)
+    air = []
+    for seed in range(8):
+        out = synthesize(surface, kin.t_s, kin.positions_m, kin.normal_force_n, seed=seed)
+        air.append(out.raw["normal"][0] - 38000)            # before the touch: the zero error
+    assert 10 < np.std(air) < 120                            # 40 counts sigma (SensorRealism)
+    ideal = synthesize(surface, kin.t_s, kin.positions_m, kin.normal_force_n, tool=IDEAL, seed=0)
+    assert abs(ideal.raw["normal"][0] - 38000) < 40          # noise only (6 counts rms)
+
+
+def test_the_microphone_hears_the_arm_move_even_without_contact():
+    surface = get_surface("pvc_board")
+    kin = nominal_swipe(surface)
+    air = np.zeros_like(kin.t_s)
+    quiet = recording_from_swipe(surface, kin.t_s, kin.positions_m, air, seed=0, tool=IDEAL).signals["sound"]
+    loud = recording_from_swipe(surface, kin.t_s, kin.positions_m, air, seed=0).signals["sound"]
+    t = kin.t_s[0] + np.arange(len(loud.data)) / loud.rate_hz
+    steady = _steady(t, kin)
+    real = SensorRealism()
+    # 50 dB SPL of arm at the swipe speed plus the 40 dB lab, against the 30 dB quiet room
+    expected = np.sqrt(real.motor_noise_pa_at_ref ** 2 + real.lab_noise_pa ** 2 + 6.3e-4 ** 2)
+    assert np.std(loud.data[steady]) == pytest.approx(expected, rel=0.25)
+    assert np.std(quiet.data[steady]) < 2 * 6.3e-4
+    # the gear-mesh tone sits at 2 x 200 teeth x the wave generator's rate
+    x = loud.data[steady]
+    spec = np.abs(np.fft.rfft(x * np.hanning(len(x))))
+    f = np.fft.rfftfreq(len(x), 1 / loud.rate_hz)
+    f_mesh = 2 * 200 * (kin.speed_mps / 0.5) * 101 / (2 * np.pi)
+    band = (f > 1000) & (f < 6000)
+    assert f[band][np.argmax(spec[band])] == pytest.approx(f_mesh, rel=0.03)
 
 
 @pytest.mark.parametrize("name", ["particleboard", "oak_plank"])
@@ -89,7 +174,7 @@ def test_stiffer_surface_reaches_the_pressure_threshold_sooner():
 def test_initial_stick_before_sliding_as_in_kerzel_fig3():
     surface = get_surface("pvc_board")
     kin = nominal_swipe(surface, press_n=2.0, rate_hz=1000.0)
-    out = synthesize(surface, kin.t_s, kin.positions_m, kin.normal_force_n, seed=0, keep_truth=True)
+    out = synthesize(surface, kin.t_s, kin.positions_m, kin.normal_force_n, tool=IDEAL, seed=0, keep_truth=True)
     t, f, n = out.truth["t_audio_s"], out.truth["friction_n"], out.truth["normal_n"]
     start = t > kin.t_slide_start_s
     # friction builds from zero while the pad sticks, peaks near mu_static * N, then drops to sliding
@@ -131,7 +216,7 @@ def test_saturation_and_offsets_are_applied_in_counts():
     from robots.sim.sensors import XelaConfig
     surface = get_surface("particleboard")
     kin = nominal_swipe(surface, press_n=2.0)
-    tool = XelaSoundTool(xela=XelaConfig(max_counts=39500.0, normal_offset_error_counts=200.0, noise_counts=0.0))
+    tool = XelaSoundTool.ideal(xela=XelaConfig(max_counts=39500.0, normal_offset_error_counts=200.0, noise_counts=0.0))
     out = synthesize(surface, kin.t_s, kin.positions_m, kin.normal_force_n, tool=tool, seed=0)
     assert out.raw["normal"].max() == 39500.0
     assert out.streams["normal"].data[0] == pytest.approx(0.2, abs=1e-9)  # offset error seen as 0.2 N in air
@@ -140,11 +225,11 @@ def test_saturation_and_offsets_are_applied_in_counts():
 def test_no_contact_swipe_is_flagged_not_passed_off_as_data():
     surface = get_surface("pvc_board")
     kin = nominal_swipe(surface)
-    rec = recording_from_swipe(surface, kin.t_s, kin.positions_m, np.zeros_like(kin.t_s), seed=0)
+    rec = recording_from_swipe(surface, kin.t_s, kin.positions_m, np.zeros_like(kin.t_s), seed=0, tool=IDEAL)
     assert rec.contact is False
     assert np.abs(rec.signals["normal"].data).max() < 0.05           # the in-air reading, ~0 N
     assert np.std(rec.signals["sound"].data) < 2 * 6.3e-4            # room noise only
-    touching = recording_from_swipe(surface, kin.t_s, kin.positions_m, kin.normal_force_n, seed=0)
+    touching = recording_from_swipe(surface, kin.t_s, kin.positions_m, kin.normal_force_n, seed=0, tool=IDEAL)
     assert touching.contact is True
     assert np.std(touching.signals["sound"].data) > 3 * np.std(rec.signals["sound"].data)
 
@@ -208,5 +293,5 @@ def test_kerzel_recording_has_300_lateral_samples_and_the_pressure_compliance():
     assert glass.extra["compliance_n_per_s"] > 3 * carpet.extra["compliance_n_per_s"]
     # force norm ~ sqrt(1 + mu^2) x press while sliding
     mid = glass.signals["force_norm"].data[100:200]
-    mu = get_surface("kerzel25_glass").mu_kinetic
+    mu = float(get_surface("kerzel25_glass").pad_mu_at(np.pi * 0.04 / 3.0))  # the dome's friction, not a block's
     assert np.median(mid) == pytest.approx(0.625 * np.sqrt(1 + mu ** 2), rel=0.1)
