@@ -1,43 +1,270 @@
-"""`curlbot bench pipeline --trials N`: the main job over random surfaces, per shot type.
+"""`curlbot bench pipeline`: the main job end to end on surfaces the robot has never met (issue 14).
 
-Each trial runs `policies.pipeline.run_pipeline` with its own seed: the lane's surface is drawn
-from the catalog, or (every other trial with --unseen) a material never seen in training is
-drawn with `robots.sim.surfaces.draw_unseen`. Prints per shot type the success rate (judged
-from the camera's measurement), the mean |distance error|, the classification accuracy inside
-the pipeline (overall, and on seen / never-seen materials), and the wall time per stage.
+The headline rows are NEVER-SEEN materials only: trial i of a shot type is a material of
+category `CATEGORIES[i % 8]` (round robin, so every category comes equally often) drawn fresh
+with `robots.sim.surfaces.draw_unseen(category, 1, seed)` and its own seed, derived from (shot,
+i) by `trial_seed`, so no two trials (of any shot type) share a seed or a surface. Before a
+trial runs its surface is checked against the classifier's training materials
+(`training_materials`: the checkpoint's own record, else the documented recipe); a surface that
+overlaps is refused and listed under `excluded`, so no seed can quietly test on training
+material. Trained-surface rows (`--trained-trials`, catalog surfaces, one category after the
+other) are kept apart and labelled: they say how the job does on what the model was trained on,
+not on a user's surface.
+
+Every trial's result is written as it finishes (one JSON file per trial under `--out-dir`,
+atomically: `perception.atomic`); `--resume` reruns only the trials whose file is missing or
+was made by other code or another checkpoint (`fingerprint`), and reuses the stored results of
+the others, so their figures are identical. Per shot type and per kind (never seen / trained):
+success (judged from the lane camera's measurement), mean |error|, classification accuracy,
+how often the measured stop fell inside the decision's predicted 5-95 % interval, the count,
+success and accuracy per category, and the median wall time per trial and per stage.
 
 `--sensor force` runs the force-sensor branch (Kerzel's HEPs and network, no handheld tool);
-`--sensor both` runs the XELA-Sound branch and the force branch on the SAME seeds and surfaces
-and prints them side by side (`side_by_side`). The classifier of each branch is loaded once.
+`--sensor both` runs the XELA-Sound branch and the force branch on the SAME trials and prints
+them side by side (`side_by_side`). The classifier of each branch is loaded once.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
+import json
+import re
 import time
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 
 NAME = "pipeline"
-HELP = "the main job end to end over random surfaces: success, distance error, accuracy, stage times"
+HELP = "the main job end to end on never-seen surfaces (headline) and trained ones (apart): success, error, accuracy"
+
+#: Shot types in a FIXED order: a trial's seed depends on its shot's place here, not on --shots.
+SHOT_ORDER = ("slide", "raise", "takeout")
+#: Seed layout (`trial_seed`): shot k's trials start at base + k * SHOT_STRIDE, trained-surface
+#: trials another TRAINED_OFFSET on; so at most TRAINED_OFFSET trials of each kind.
+SHOT_STRIDE = 100_000
+TRAINED_OFFSET = 50_000
+#: Default base seed: no other bench or training run draws materials with seeds in
+#: 20000..270000 (training: 0 for the shipped MTCNN, 900001 for the force network; the
+#: shipped-model bench evaluates on 1000 and 9001).
+DEFAULT_SEED = 20_000
+#: The shipped MTCNN's documented training draws (docs/shipped_model.md: `curlbot generate
+#: --unseen-per-category 24 --seed 0`), the fallback when a checkpoint does not list its materials.
+SHIPPED_TRAIN_DRAW_SEED = 0
+SHIPPED_TRAIN_DRAWS_PER_CATEGORY = 24
+KINDS = ("never_seen", "trained")
+#: Code whose change changes a trial's result: a stored trial made by other code is rerun.
+_CODE_DIRS = ("robots", "perception", "reasoning", "policies")
+_ROOT = Path(__file__).resolve().parents[2]
+_DRAWN_NAME = re.compile(r"^unseen_(?P<category>[a-z]+)_(?P<seed>-?\d+)_(?P<index>\d+)$")
+_DRAWN_SOURCE = re.compile(r"^drawn\(seed=(?P<seed>-?\d+)\)$")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--trials", type=int, default=5, help="runs per shot type (default 5)")
-    parser.add_argument("--shots", nargs="+", default=["slide", "raise", "takeout"],
-                        choices=["slide", "raise", "takeout"], help="shot types (default all)")
-    parser.add_argument("--seed", type=int, default=1000, help="first trial seed (default 1000)")
-    parser.add_argument("--unseen", action="store_true",
-                        help="every other trial on a newly drawn (never trained on) material")
+    parser.add_argument("--trials", type=int, default=40,
+                        help="never-seen trials per shot type, round robin over the 8 categories (default 40)")
+    parser.add_argument("--trained-trials", type=int, default=8,
+                        help="trials per shot type on catalog (trained) surfaces, reported apart (default 8)")
+    parser.add_argument("--shots", nargs="+", default=list(SHOT_ORDER), choices=list(SHOT_ORDER),
+                        help="shot types (default all)")
+    parser.add_argument("--seed", type=int, default=DEFAULT_SEED,
+                        help=f"base seed; trial seeds are derived from (shot, index) (default {DEFAULT_SEED})")
     parser.add_argument("--sensor", choices=["xela", "force", "both"], default="xela",
                         help="xela: the XELA-Sound tool + MTCNN (default); force: only a 3-axis force "
                              "sensor at the flange (Kerzel's HEPs and network); both: side by side")
+    parser.add_argument("--out-dir", default="runs/bench_pipeline",
+                        help="one JSON file per finished trial goes here (default runs/bench_pipeline)")
+    parser.add_argument("--resume", action="store_true",
+                        help="reuse the finished trials in --out-dir; run only the missing ones")
+    parser.add_argument("--fresh", action="store_true",
+                        help="rerun every trial, overwriting the files in --out-dir")
 
 
-def _mean(x) -> float:
-    return float(np.mean(x)) if len(x) else float("nan")
+# ---------------------------------------------------------------------------- the trials
+@dataclass(frozen=True)
+class Trial:
+    """One run of the main job: shot type, kind, index within (shot, kind), seed, surface."""
+
+    shot: str
+    kind: str          # "never_seen" | "trained"
+    index: int
+    seed: int
+    category: str
+    surface: str       # the surface's name (a draw_unseen name or a catalog name)
+
+    @property
+    def key(self) -> str:
+        return f"{self.shot}/{self.kind}_{self.index:04d}"
 
 
+def trial_seed(base: int, shot: str, kind: str, index: int) -> int:
+    """The seed of trial `index` of (`shot`, `kind`): unique over shots, kinds and indices."""
+    if not 0 <= index < TRAINED_OFFSET:
+        from reasoning.errors import ConfigError
+        raise ConfigError(f"trial index {index}; expected 0..{TRAINED_OFFSET - 1} per shot type and kind")
+    return int(base) + SHOT_ORDER.index(shot) * SHOT_STRIDE + (TRAINED_OFFSET if kind == "trained" else 0) + index
+
+
+def trial_surface(trial: Trial):
+    """The trial's `Surface` (drawn again from its seed, or the catalog's)."""
+    from robots.sim import surfaces
+
+    if trial.kind == "never_seen":
+        return surfaces.draw_unseen(trial.category, 1, trial.seed)[0]
+    return surfaces.get_surface(trial.surface)
+
+
+def plan_trials(shots, trials: int, trained_trials: int, base_seed: int) -> list[Trial]:
+    """Every trial of the bench, in run order: per shot type, the never-seen ones (category
+    i % 8), then the trained ones (catalog surfaces, category j % 8, that category's
+    surfaces in name order one after the other, each shot type starting one further on)."""
+    from reasoning.errors import ConfigError
+    from robots.sim import surfaces
+
+    for name, n in (("--trials", trials), ("--trained-trials", trained_trials)):
+        if not 0 <= n <= TRAINED_OFFSET:
+            raise ConfigError(f"{name} {n}; expected 0..{TRAINED_OFFSET}")
+    cats = surfaces.CATEGORIES
+    named = {c: sorted(s.name for s in surfaces.surfaces_of(c)) for c in cats}
+    out: list[Trial] = []
+    for shot in shots:
+        for i in range(trials):
+            cat, seed = cats[i % len(cats)], trial_seed(base_seed, shot, "never_seen", i)
+            out.append(Trial(shot, "never_seen", i, seed, cat, surfaces.draw_unseen(cat, 1, seed)[0].name))
+        for j in range(trained_trials):
+            cat = cats[j % len(cats)]
+            pool = named[cat]
+            out.append(Trial(shot, "trained", j, trial_seed(base_seed, shot, "trained", j), cat,
+                             pool[(j // len(cats) + SHOT_ORDER.index(shot)) % len(pool)]))
+    return out
+
+
+# ---------------------------------------------------------------------------- training materials
+@dataclass(frozen=True)
+class TrainingMaterials:
+    """What a classifier was trained and validated on: material names and the draw_unseen seeds
+    of its drawn materials (any material drawn with one of those seeds counts as trained)."""
+
+    names: frozenset
+    draw_seeds: frozenset
+    source: str
+
+    def overlaps(self, surface) -> str | None:
+        """Why `surface` is training material, or None."""
+        if surface.name in self.names:
+            return f"{surface.name} is one of the classifier's training/validation materials ({self.source})"
+        m = _DRAWN_SOURCE.match(str(surface.source))
+        if m and int(m["seed"]) in self.draw_seeds:
+            return (f"{surface.name} is drawn with seed {m['seed']}, a seed of the classifier's training draws "
+                    f"({self.source})")
+        return None
+
+
+def _unwrap(classifier):
+    """The `perception.training.Classifier` inside a wrapper (KerzelClassifier keeps it in .clf)."""
+    while not hasattr(classifier, "info") and hasattr(classifier, "clf"):
+        classifier = classifier.clf
+    return classifier
+
+
+def training_materials(classifier, sensor: str = "xela") -> TrainingMaterials:
+    """The materials `classifier` was trained and validated on, from (in this order of trust)
+    its `provenance` (`perception.provenance`: fit and validation materials), the lists its
+    checkpoint carries (`info`: fit/val materials of the MTCNN trainer, `force_pipeline.trained_materials` of the force network), else the
+    documented recipe (docs/shipped_model.md, docs/kerzel.md). Draw seeds are read from the
+    drawn materials' names (`unseen_<category>_<seed>_<i>`) as well."""
+    from robots.sim import surfaces
+
+    clf = _unwrap(classifier)
+    names: set[str] = set()
+    seeds: set[int] = set()
+    sources = []
+    # perception.provenance: {"fit": [entry], "validation": [entry]}, an entry naming the
+    # material, its surface and (drawn materials) its draw seed.
+    prov = getattr(clf, "provenance", None)
+    if isinstance(prov, Mapping):
+        for part in ("fit", "validation"):
+            for e in prov.get(part, []) or []:
+                names.update(str(e[k]) for k in ("material", "surface") if e.get(k))
+                if e.get("draw_seed") is not None:
+                    seeds.add(int(e["draw_seed"]))
+        if names:
+            sources.append("the classifier's provenance")
+    info = getattr(clf, "info", None) or {}
+    listed = [*info.get("fit_materials", []), *info.get("val_materials", []),
+              *info.get("force_pipeline", {}).get("trained_materials", [])]
+    if listed:
+        names.update(listed)
+        sources.append("the materials its checkpoint lists")
+    fp = info.get("force_pipeline", {})
+    if isinstance(fp.get("draw_seed"), int):
+        seeds.add(int(fp["draw_seed"]))
+    if not sources:
+        if sensor == "force":
+            from policies.force_sensing import training_surfaces
+            named, drawn = training_surfaces()
+            names.update(s.name for s in [*named, *drawn])
+            sources.append("the force network's documented recipe (catalog, Kerzel's 32, 24 drawn per category)")
+        else:
+            names.update(surfaces.catalog())
+            names.update(d.name for c in surfaces.CATEGORIES
+                         for d in surfaces.draw_unseen(c, SHIPPED_TRAIN_DRAWS_PER_CATEGORY, SHIPPED_TRAIN_DRAW_SEED))
+            sources.append("the shipped model's documented recipe (catalog + draw_unseen(category, 24, seed=0))")
+    for n in names:
+        m = _DRAWN_NAME.match(n)
+        if m:
+            seeds.add(int(m["seed"]))
+    return TrainingMaterials(frozenset(names), frozenset(seeds), "; ".join(sources))
+
+
+# ---------------------------------------------------------------------------- results on disk
+def _sha(paths) -> str:
+    h = hashlib.sha256()
+    for p in paths:
+        h.update(str(p.relative_to(_ROOT)).encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def fingerprint(sensor: str) -> dict:
+    """What a stored trial must have been made with to be reused by --resume: the sensor's
+    checkpoint (sha256 of the file) and the code of robots/, perception/, reasoning/, policies/."""
+    if sensor == "force":
+        from policies.force_sensing import DEFAULT_FORCE_CHECKPOINT as ckpt
+    else:
+        from perception.shipped import DEFAULT_CHECKPOINT as ckpt
+    code = sorted(p for d in _CODE_DIRS for ext in ("*.py", "*.toml") for p in (_ROOT / d).rglob(ext)
+                  if "__pycache__" not in p.parts)
+    return {"checkpoint": str(Path(ckpt).name),
+            "checkpoint_sha256": _sha([Path(ckpt)]) if Path(ckpt).exists() else None,
+            "code_sha256": _sha(code)}
+
+
+def _trial_path(out_dir: Path, sensor: str, trial: Trial) -> Path:
+    return out_dir / sensor / trial.shot / f"{trial.kind}_{trial.index:04d}.json"
+
+
+def _key(trial: Trial, sensor: str, fp: dict) -> dict:
+    return {"trial": asdict(trial), "sensor": sensor, **fp}
+
+
+def _load(path: Path, key: dict) -> dict | None:
+    """The stored result at `path` if it was made for exactly `key`, else None."""
+    try:
+        stored = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return stored.get("result") if stored.get("key") == key else None
+
+
+def _write(path: Path, key: dict, result: dict) -> None:
+    from perception.atomic import write_bytes_atomically
+    write_bytes_atomically(path, json.dumps({"key": key, "result": result}, indent=1, default=float).encode())
+
+
+# ---------------------------------------------------------------------------- one trial
 def _classifier(sensor: str):
     if sensor == "force":
         from policies.force_sensing import load_force_classifier
@@ -47,68 +274,146 @@ def _classifier(sensor: str):
     return load_default_classifier()
 
 
+def run_trial(trial: Trial, sensor: str, classifier) -> dict:
+    """Run one trial of the main job; the JSON-ready record of what it did (simulation truth
+    only in the columns that say so)."""
+    from policies.pipeline import PipelineConfig, StageError, run_pipeline
+
+    surface = trial_surface(trial)
+    t0 = time.perf_counter()
+    try:
+        rep = run_pipeline(PipelineConfig(shot=trial.shot, sensor=sensor, surface=surface, seed=trial.seed,
+                                          classifier=classifier))
+    except StageError as exc:
+        return {"status": "failed", "stage": exc.stage, "error": str(exc), "category": trial.category,
+                "surface": surface.name, "mu_true": float(surface.mu_kinetic),
+                "wall_s": time.perf_counter() - t0}
+    wall = time.perf_counter() - t0
+    lo, hi = rep.plan["interval_m"]
+    stop = rep.outcome["stop_a_m"] if trial.shot == "slide" else rep.outcome["stop_b_m"]
+    return {
+        "status": "done", "surface": surface.name, "category": trial.category,
+        "mu_true": float(surface.mu_kinetic),
+        "predicted": rep.perception["predicted"], "probability": float(rep.perception["probability"]),
+        "correct": bool(rep.perception["correct"]),
+        "recordings": len(rep.perception.get("swipes", rep.perception.get("explorations", []))),
+        "mu_belief": rep.physics["mu_mean"], "mu_belief_std": rep.physics["mu_std"],
+        "p_success_predicted": float(rep.plan["p_success"]), "interval_m": [float(lo), float(hi)],
+        "measured_stop_m": float(stop), "in_interval": bool(lo <= stop <= hi),
+        "error_m": float(rep.outcome["error_m"]), "success": bool(rep.success),
+        "success_truth": bool(rep.truth["success"]), "camera_error_mm": float(rep.truth["camera_error_mm"]),
+        "wall_s": wall, "stage_s": dict(rep.timings_s), "notes": list(rep.notes),
+    }
+
+
+# ---------------------------------------------------------------------------- figures
+def _mean(x) -> float | None:
+    return float(np.mean(x)) if len(x) else None
+
+
+def _figures(records: list[dict]) -> dict:
+    done = [r for r in records if r["status"] == "done"]
+    return {
+        "n": len(records), "completed": len(done),
+        "success_rate": _mean([r["status"] == "done" and r["success"] for r in records]),
+        "mean_abs_error_m": _mean([abs(r["error_m"]) for r in done]),
+        "classification_accuracy": _mean([r["correct"] for r in done]),
+        "stop_in_predicted_interval": _mean([r["in_interval"] for r in done]),
+    }
+
+
+def summarise(records: list[dict], kind: str, excluded: list[dict]) -> dict:
+    """Per-kind figures of one shot type: overall, per category, wall times, failures."""
+    from robots.sim.surfaces import CATEGORIES
+
+    done = [r for r in records if r["status"] == "done"]
+    stages: dict[str, list[float]] = {}
+    for r in done:
+        for k, v in r["stage_s"].items():
+            stages.setdefault(k, []).append(v)
+    label = ("never-seen materials: drawn fresh (draw_unseen, the trial's seed), checked against the "
+             "classifier's training materials" if kind == "never_seen" else
+             "catalog surfaces the classifier was trained on (NOT a figure for a user's surface)")
+    return {
+        "label": label, **_figures(records),
+        "count_per_category": {c: sum(r["category"] == c for r in records) for c in CATEGORIES},
+        "per_category": {c: _figures([r for r in records if r["category"] == c]) for c in CATEGORIES},
+        "wall_s_median": float(np.median([r["wall_s"] for r in done])) if done else None,
+        "stage_s_median": {k: float(np.median(v)) for k, v in stages.items()},
+        "failures": [f"{r['surface']}: {r['error']}" for r in records if r["status"] == "failed"],
+        "excluded": excluded,
+        **({"in_training": _mean([r.get("in_training", False) for r in records])} if kind == "trained" else {}),
+    }
+
+
 def run(args: argparse.Namespace) -> dict:
     from tqdm import tqdm
 
-    from policies.pipeline import PipelineConfig, StageError, run_pipeline
-    from robots.sim import surfaces
+    from reasoning.errors import ConfigError
 
+    out_dir = Path(args.out_dir)
     sensors = ["xela", "force"] if args.sensor == "both" else [args.sensor]
-    classifiers = {s: _classifier(s) for s in sensors}
-    cats = sorted({s.category for s in surfaces.catalog().values()})
+    shots = [s for s in SHOT_ORDER if s in args.shots]
+    trials = plan_trials(shots, args.trials, args.trained_trials, args.seed)
+    if args.resume and args.fresh:
+        raise ConfigError("--resume and --fresh exclude each other: reuse the finished trials, or rerun them all")
+    if not (args.resume or args.fresh) and any(_trial_path(out_dir, s, t).exists() for s in sensors for t in trials):
+        raise ConfigError(f"--out-dir {out_dir} already holds results of these trials; pass --resume to run only "
+                          "the missing ones, --fresh to rerun them all, or another --out-dir")
     per: dict = {s: {} for s in sensors}
-    bar = tqdm(total=args.trials * len(args.shots) * len(sensors), desc="pipeline trials", unit="run")
+    meta: dict = {}
     for sensor in sensors:
-        for shot in args.shots:
-            ok, errs, failures, stages, walls = [], [], [], {}, []
-            correct = {"seen": [], "unseen": []}
-            success = {"seen": [], "unseen": []}
-            for i in range(args.trials):
-                seed = args.seed + i
-                surface, which = None, "seen"
-                if args.unseen and i % 2 == 1:
-                    cat = cats[seed % len(cats)]
-                    surface, which = surfaces.draw_unseen(cat, 1, seed)[0], "unseen"
-                t0 = time.perf_counter()
-                try:
-                    rep = run_pipeline(PipelineConfig(shot=shot, sensor=sensor, surface=surface, seed=seed,
-                                                      classifier=classifiers[sensor]))
-                except StageError as exc:
-                    failures.append(f"seed {seed}: {exc}")
-                    ok.append(False)
-                    success[which].append(False)
-                    bar.update(1)
-                    continue
-                walls.append(time.perf_counter() - t0)
-                ok.append(rep.success)
-                success[which].append(rep.success)
-                errs.append(abs(rep.outcome["error_m"]))
-                correct[which].append(bool(rep.perception["correct"]))
-                for k, v in rep.timings_s.items():
-                    stages.setdefault(k, []).append(v)
+        classifier = _classifier(sensor)
+        trained = training_materials(classifier, sensor)
+        fp = fingerprint(sensor)
+        records: dict[tuple, list] = {}
+        excluded: dict[tuple, list] = {}
+        reused = ran = 0
+        bar = tqdm(total=len(trials), desc=f"pipeline trials ({sensor})", unit="run")
+        for t in trials:
+            surface = trial_surface(t)
+            overlap = trained.overlaps(surface)
+            if t.kind == "never_seen" and overlap:
+                excluded.setdefault((t.shot, t.kind), []).append(
+                    {"index": t.index, "seed": t.seed, "surface": t.surface, "why": overlap})
                 bar.update(1)
-            per[sensor][shot] = {
-                "trials": args.trials, "sensor": sensor, "success_rate": _mean(ok),
-                "success_rate_seen": _mean(success["seen"]), "success_rate_unseen": _mean(success["unseen"]),
-                "mean_abs_error_m": _mean(errs),
-                "classification_accuracy": _mean(correct["seen"] + correct["unseen"]),
-                "classification_accuracy_seen": _mean(correct["seen"]),
-                "classification_accuracy_unseen": _mean(correct["unseen"]),
-                "wall_s_median": float(np.median(walls)) if walls else float("nan"),
-                "stage_s_median": {k: float(np.median(v)) for k, v in stages.items()},
-                "failures": failures,
-            }
-    bar.close()
-    note = ("success is judged from the lane camera's measurement of the stops; noise model on; "
-            "classifiers: the shipped ones (xela: perception/weights/mtcnn_sim_sfn.pt, force: "
-            "perception/weights/kerzel_sim_force.pt); 'seen' = a catalog surface, 'unseen' = drawn "
-            "from its category's prior with the trial seed (never trained on)")
+                continue
+            path, key = _trial_path(out_dir, sensor, t), _key(t, sensor, fp)
+            result = _load(path, key) if args.resume else None
+            if result is None:
+                result = run_trial(t, sensor, classifier)
+                if t.kind == "trained":
+                    result["in_training"] = overlap is not None
+                _write(path, key, result)
+                ran += 1
+            else:
+                reused += 1
+            records.setdefault((t.shot, t.kind), []).append(result)
+            bar.update(1)
+        bar.close()
+        for shot in shots:
+            per[sensor][shot] = {k: summarise(records.get((shot, k), []), k, excluded.get((shot, k), []))
+                                 for k in KINDS}
+        meta[sensor] = {"ran": ran, "reused": reused, "training_materials_from": trained.source,
+                        "training_materials": len(trained.names), **fp}
+    note = ("headline = never_seen (materials drawn fresh, every category equally often, one seed and "
+            "surface per trial); trained = catalog surfaces, apart. Success is judged from the lane "
+            "camera's measurement of the stops; noise model on; stop_in_predicted_interval: the measured "
+            "stop inside the decision's 5-95 % interval. Classifiers: the shipped ones (xela: "
+            "perception/weights/mtcnn_sim_sfn.pt, force: perception/weights/kerzel_sim_force.pt).")
+    config = {"trials": args.trials, "trained_trials": args.trained_trials, "shots": shots, "seed": args.seed,
+              "sensor": args.sensor, "out_dir": str(out_dir),
+              "seed_rule": f"seed + {SHOT_STRIDE} * shot index {list(SHOT_ORDER)} "
+                           f"(+ {TRAINED_OFFSET} for trained) + trial index",
+              "run": meta}
     if len(sensors) == 1:     # the single-sensor layout: one entry per shot type
         result = dict(per[sensors[0]])
     else:
-        keys = ("success_rate", "success_rate_seen", "success_rate_unseen", "mean_abs_error_m",
-                "classification_accuracy_seen", "classification_accuracy_unseen", "wall_s_median")
-        result = {**per, "side_by_side": {shot: {k: {s: per[s][shot][k] for s in sensors} for k in keys}
-                                          for shot in args.shots}}
+        keys = ("success_rate", "mean_abs_error_m", "classification_accuracy", "stop_in_predicted_interval",
+                "wall_s_median")
+        result = {**per, "side_by_side": {
+            shot: {kind: {k: {s: per[s][shot][kind][k] for s in sensors} for k in keys} for kind in KINDS}
+            for shot in shots}}
+    result["config"] = config
     result["note"] = note
     return result
