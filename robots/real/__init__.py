@@ -1,0 +1,11 @@
+"""Drivers of a real curlbot cell (issue 16, item 2): the XELA tactile server, the microphone, the
+gripper, the cameras and the one clock that puts their samples on the host's time base.
+
+Each driver has a dataclass config, speaks its device's real protocol and raises a
+`robots.real.errors.DeviceError` naming the device, its address and what to check. They are
+tested against local fakes that speak the same protocols (tests/real/); none of them has run
+on hardware. A real cell (robots/real/cell.py, to come) wraps them with `robots.rtde_ur5.RtdeUR5`.
+
+Modules are imported by name (`from robots.real.xela import XelaClient`); optional system
+pieces (websockets, sounddevice/PortAudio, OpenCV) are imported only when a device is opened.
+"""

@@ -1,0 +1,120 @@
+"""The XELA client against a local websocket server that speaks the XELA server's format:
+parsing, newtons from counts, a disconnect mid-stream survived, an absent server named."""
+
+import json
+import time
+
+import numpy as np
+import pytest
+
+from reasoning.errors import ConfigError, CurlbotError
+from robots.real.errors import XelaError
+from robots.real.xela import TaxelChannels, XelaClient, XelaConfig, parse_xela_message
+
+from fake_xela import FakeXelaServer, free_port, taxel_counts, xela_messages
+
+
+def _config(port: int, **kw) -> XelaConfig:
+    base = dict(host="127.0.0.1", port=port, connect_timeout_s=0.5, connect_attempts=2,
+                receive_timeout_s=0.5, reconnect_initial_s=0.05, reconnect_max_s=0.2, reconnect_attempts=5)
+    base.update(kw)
+    return XelaConfig(**base)
+
+
+def test_a_data_message_parses_to_taxel_counts_and_the_welcome_to_nothing():
+    msg = xela_messages(1, start=42)[0]
+    parsed = parse_xela_message(json.dumps(msg))
+    frame = parsed.sensors["1"]
+    assert parsed.counter == 42 and frame.model == "XR1944"
+    assert np.array_equal(frame.taxels_counts, taxel_counts(42))      # hex decoded, x/y/z per taxel
+    assert parse_xela_message(json.dumps({"message": "Welcome", "sensors": ["XR1944"]})) is None
+    # a JSON list of integers is taken as it is
+    listed = {"message": 3, "1": {"data": [1, 2, 3], "taxels": 1, "sensor": "1", "model": "m"}}
+    assert parse_xela_message(json.dumps(listed)).sensors["1"].taxels_counts.tolist() == [[1, 2, 3]]
+
+
+def test_a_malformed_message_is_an_error_naming_the_field():
+    bad = {"message": 7, "1": {"data": "10,20", "taxels": 1, "sensor": "1", "model": "m"}}
+    with pytest.raises(XelaError, match=r"message 7, sensor '1': 2 values for 1 taxels"):
+        parse_xela_message(json.dumps(bad), address="ws://x:5000")
+    with pytest.raises(XelaError, match="not JSON"):
+        parse_xela_message("<html>", address="ws://x:5000")
+    with pytest.raises(XelaError, match="not a base-16 integer"):
+        parse_xela_message(json.dumps({"message": 1, "1": {"data": "zz,1,2", "taxels": 1}}))
+
+
+def test_counts_become_newtons_with_the_configured_taxels_reduction_and_gains():
+    counts = np.stack([taxel_counts(20 + 40)])           # 2 N press
+    mean = TaxelChannels()
+    normal, friction = mean.newtons(counts)
+    # mean over 16 taxels: z = 38,000 + 2,000 + 15 (the taxel ramp 2t averages to 15)
+    assert normal[0] == pytest.approx((2000 + 15) / 1000)
+    assert friction[0] == pytest.approx((400 + 7.5) / 1000)
+    one = TaxelChannels(taxels=(0,), normal_counts_per_n=500.0, friction_sign=-1.0)
+    n1, f1 = one.newtons(counts)
+    assert n1[0] == pytest.approx(2000 / 500) and f1[0] == pytest.approx(-400 / 1000)
+    summed = TaxelChannels(taxels=(0, 1), reduce="sum", normal_offset_counts=76000.0)
+    assert summed.newtons(counts)[0][0] == pytest.approx((2 * 2000 + 2) / 1000)
+    with pytest.raises(ConfigError, match="unknown keys \\['gain'\\]"):
+        TaxelChannels.from_mapping({"gain": 3})
+    with pytest.raises(ConfigError, match="beyond the sensor's 16 taxels"):
+        TaxelChannels(taxels=(16,)).newtons(counts)
+
+
+def test_a_recording_is_time_stamped_and_survives_a_disconnect_mid_stream():
+    msgs = xela_messages(120)
+    with FakeXelaServer(msgs, rate_hz=200.0, drop_after=40) as server:
+        with XelaClient(_config(server.port, rate_hz=200.0)) as xela:
+            xela.start_recording()
+            deadline = time.monotonic() + 10.0
+            while xela.latest()[1] < len(msgs) and time.monotonic() < deadline:
+                time.sleep(0.02)
+            rec = xela.stop_recording()
+        assert server.connections == 2
+    assert rec.reconnects == 1 and xela.reconnects == 1
+    # every message after the first (taken by connect) arrives once, in order
+    assert rec.counter.tolist() == list(range(rec.counter[0], 121))
+    assert rec.counter[0] <= 3 and rec.missing == 0
+    assert np.all(np.diff(rec.t_host_s) > 0)
+    # the press ramp comes out in newtons: 0 N in air, 3 N (+ the taxel ramp 15 counts) at the end
+    assert rec.normal_n[0] == pytest.approx(0.015)
+    assert rec.normal_n[-1] == pytest.approx(3.015)
+    streams = rec.streams()
+    assert streams["normal"].unit == "N" and len(streams["friction"]) == len(rec)
+
+
+def test_an_absent_server_is_a_clear_error_naming_the_address():
+    port = free_port()
+    t0 = time.monotonic()
+    with pytest.raises(XelaError) as info:
+        XelaClient(_config(port)).connect()
+    assert time.monotonic() - t0 < 5.0
+    msg = str(info.value)
+    assert f"XELA server at ws://127.0.0.1:{port}: no connection after 2 attempt(s)" in msg
+    assert "xela_server is running" in msg and "ConnectionRefusedError" in msg
+    assert isinstance(info.value, CurlbotError)
+
+
+def test_a_server_that_goes_away_for_good_fails_the_recording_but_keeps_what_came():
+    msgs = xela_messages(30)
+    server = FakeXelaServer(msgs, rate_hz=200.0)
+    with server:
+        xela = XelaClient(_config(server.port, reconnect_attempts=2, rate_hz=200.0)).connect()
+        xela.start_recording()
+        deadline = time.monotonic() + 5.0
+        while server.sent < len(msgs) and time.monotonic() < deadline:
+            time.sleep(0.05)
+    # server shut down: the client's reconnects fail, the recording reports it
+    deadline = time.monotonic() + 5.0
+    while xela._failure is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    with pytest.raises(XelaError, match="connection (closed|silent) and no connection after 2") as info:
+        xela.stop_recording()
+    assert len(info.value.partial) >= 20
+    xela.close()
+
+
+def test_a_sensor_key_not_in_the_stream_is_named():
+    with FakeXelaServer(xela_messages(50)) as server:
+        with pytest.raises(XelaError, match=r"has no sensor '2' \(sensors in it: \['1'\]\)"):
+            XelaClient(_config(server.port, sensor="2")).connect()
