@@ -4,7 +4,8 @@
   into k parts and fold f tests on part f of every category; a category with fewer materials
   than folds is used for training only (the paper's "Glasses" with 4 materials and 5 folds).
 - `leave_one_material_out`: k = number of materials, one material per fold (the LMT108 bench).
-- `known_material_splits`: random recording-level splits, stratified by label (the easy task).
+- `known_material_splits`: random recording-level splits, stratified by label (the easy task);
+  `known_material_take_split`: the same task split by take number (LMT108: takes 1-8 / 9-10).
 - `cross_validate`: train on each split (validation drawn from the training materials only),
   predict the test recordings, repeat over seeds; pooled accuracy per seed and its mean/std.
 
@@ -33,6 +34,7 @@ __all__ = [
     "unknown_material_folds",
     "leave_one_material_out",
     "known_material_splits",
+    "known_material_take_split",
     "assert_no_leak",
     "classification_metrics",
     "plot_confusion",
@@ -109,8 +111,30 @@ def known_material_splits(recordings: Sequence[Recording], test_fraction: float 
     return out
 
 
+def known_material_take_split(recordings: Sequence[Recording], test_takes: Sequence[int] = (9, 10),
+                              name: str = "takes") -> Split:
+    """Known-material split by take number (`Recording.seed`, the LMT108 `train<k>`): every
+    material on both sides, takes `test_takes` tested, the others trained on (the LMT108 README's
+    protocol: takes 1-8 train, 9-10 test)."""
+    missing = [r.name for r in recordings if r.seed is None]
+    if missing:
+        raise ConfigError(f"{len(missing)} recordings have no take number (e.g. {missing[:3]}); a take split needs one")
+    test_takes = {int(t) for t in test_takes}
+    test = tuple(i for i, r in enumerate(recordings) if int(r.seed) in test_takes)
+    train_ = tuple(i for i, r in enumerate(recordings) if int(r.seed) not in test_takes)
+    if not test or not train_:
+        raise ConfigError(f"take split {sorted(test_takes)}: {len(train_)} training and {len(test)} test recordings; "
+                          "expected both non-empty")
+    return Split(f"{name}:{'+'.join(str(t) for t in sorted(test_takes))}", train_, test)
+
+
 def assert_no_leak(recordings: Sequence[Recording], split: Split, clf: Classifier) -> None:
-    """Raise `LeakError` if a test material is among the fitting or validation materials of `clf`."""
+    """Raise `LeakError` if a test material is among the fitting or validation materials of `clf`.
+
+    Applies to unknown-material splits (those naming `test_materials`); a known-material split
+    (takes of every material on both sides) has none, and nothing to check."""
+    if not split.test_materials:
+        return  # a known-material split: its test materials are meant to be in training
     test_m = {recordings[i].material for i in split.test}
     for key in ("fit_materials", "val_materials"):
         bad = test_m & set(clf.info.get(key, []))
@@ -188,11 +212,12 @@ def cross_validate(recordings: Sequence[Recording], config: TrainConfig, splits:
     for seed, sp in bar:
         cfg = dataclasses.replace(config, seed=int(seed))
         clf = train(recordings, cfg, train_idx=sp.train, features=features, classes=classes, progress=False)
-        if refit:
+        if refit and not clf.info.get("closed_form"):  # a classical model is already fitted on every training recording
             best = int(clf.info["best_epoch"])
             refit_cfg = dataclasses.replace(cfg, epochs=max(1, best), patience=None)
+            lrs = [h["lr"] for h in clf.info["history"][:best]] if all("lr" in h for h in clf.info["history"][:best]) else None
             clf2 = train(recordings, refit_cfg, train_idx=sp.train, val_idx=[], features=features, classes=classes,
-                         progress=False)
+                         progress=False, lr_by_epoch=lrs)
             clf2.temperature = clf.temperature
             clf2.info["best_epoch"], clf2.info["epochs_run"] = best, clf.info["epochs_run"]
             clf = clf2

@@ -613,8 +613,12 @@ def train(data: Dataset | Sequence[Recording], config: TrainConfig, train_idx: S
           val_idx: Sequence[int] | None = None, features: Sequence[dict[str, np.ndarray]] | None = None,
           classes: Sequence[str] | None = None, checkpoint_path: str | os.PathLike | None = None,
           resume: bool = False, init_from: str | os.PathLike | None = None, progress: bool = True,
-          calibrate: bool = True, keep_training_state: bool = True) -> Classifier:
+          calibrate: bool = True, keep_training_state: bool = True,
+          lr_by_epoch: Sequence[float] | None = None) -> Classifier:
     """Train `config.model` on the recordings `train_idx` (default: all) of `data`.
+
+    `lr_by_epoch`: the learning rate of each epoch, replayed instead of the config's schedule (a
+    refit on all training recordings follows the rates the validated run used, `history[i]["lr"]`).
 
     `val_idx` None draws validation from `train_idx` per `config.val_split`; pass [] to train for
     `config.epochs` without validation. `features` may carry precomputed (unnormalised) features
@@ -663,7 +667,8 @@ def train(data: Dataset | Sequence[Recording], config: TrainConfig, train_idx: S
 
     net = distributed.wrap(model, ctx)  # the model itself in a single process
     opt = _optimizer(model, config)
-    scheduler = make_scheduler(opt, config.lr_schedule, config.epochs, config.lr_factor, config.lr_patience)
+    scheduler = (None if lr_by_epoch is not None else
+                 make_scheduler(opt, config.lr_schedule, config.epochs, config.lr_factor, config.lr_patience))
     loss_fn = nn.CrossEntropyLoss(label_smoothing=config.label_smoothing)
     xs_fit = [clf.normalise(features[i]) for i in fit_idx]
     y_fit = torch.as_tensor(y[fit_idx], dtype=torch.long)
@@ -686,6 +691,10 @@ def train(data: Dataset | Sequence[Recording], config: TrainConfig, train_idx: S
     batch_size = distributed.rank_batch_size(config.batch_size, ctx)
     for epoch in bar:
         model.train()
+        if lr_by_epoch is not None and epoch < len(lr_by_epoch):
+            for g in opt.param_groups:
+                g["lr"] = float(lr_by_epoch[epoch])
+        lr_used = float(opt.param_groups[0]["lr"])
         perm, aug_rng = _epoch_order(np_rng, fit_recs, fit_labels, config, ctx, epoch)
         total, nb = 0.0, 0
         for b in range(0, len(perm), batch_size):
@@ -701,9 +710,9 @@ def train(data: Dataset | Sequence[Recording], config: TrainConfig, train_idx: S
         if val_idx and ctx.is_rank0:
             rec["val_loss"], rec["val_acc"] = _validate(clf, val_feats, yv)
             stopper.update(rec["val_loss"], model, epoch + 1)
-        if scheduler is not None:
+        if scheduler is not None or lr_by_epoch is not None:
+            rec["lr"] = lr_used
             step_scheduler(scheduler, rec.get("val_loss"))
-            rec["lr"] = float(opt.param_groups[0]["lr"])
         stopper.end_epoch(rec)
         bar.set_postfix({k: f"{v:.3f}" for k, v in rec.items() if k != "epoch"})
         if checkpoint_path is not None and ctx.is_rank0:
