@@ -1,8 +1,24 @@
-"""`curlbot bench curling`: robotic curling accuracy in the simulated cell (seed 001, Sec. V-B).
+"""`curlbot bench curling`: robotic curling accuracy in the simulated cell, class given
+(seed 001, Sec. V-B; issue 14).
 
-On a polymer surface (pvc_board) and a wood surface (particleboard), like the paper's PVC board
-and particleboard, with the noise model on, each shot decided from a friction belief and
-executed `--trials` times (seeded), for the analytic release and the rollout-refined one:
+Two parts, printed side by side in `summary.vs_distance_from_class_mean`:
+
+**Drawn surfaces** (`drawn`, the figure for a surface the robot has never met): for each of the
+8 classes, `--drawn-per-category` materials drawn fresh with `draw_unseen` and spread evenly
+over the class's friction range (`spread_draws`: one per equal-width stratum of the prior's mu
+range), at least 60 in all by default. On each, with the correct class's prior as the belief
+(class given, no perception), one slide, one raise and one takeout (`--drawn-shots` each,
+`--drawn-mode`, block by default: the release state given to the block), analytic and
+refined plans. The slide error and the raise/takeout success are binned by |mu - class mean|,
+beside how often the stop fell inside the decision's predicted 5-95 % interval (what the
+decision promised).
+
+**Class-mean surfaces** (`surfaces`, `--surfaces`): the named catalog surfaces pvc_board (mu
+0.35 = the polymers mean) and particleboard (0.42 vs the wood mean 0.40), like the paper's PVC
+board and particleboard. They sit at or next to their class mean, so "correct class" there means
+"true mu as good as known": labelled so, kept as the reference. With the noise model on, each
+shot decided from a friction belief and executed `--trials` times (seeded), for the analytic
+release and the rollout-refined one:
 
 - class prior, correct class: average sliding distance error (ASDE; paper: within 0.04 m,
   target here <= 0.01 m), raise and takeout success rates (paper: 73.3 % / 80.0 %; target here
@@ -25,7 +41,14 @@ import numpy as np
 from tqdm import tqdm
 
 NAME = "curling"
-HELP = "curling shots on pvc_board and particleboard: ASDE, raise/takeout success, analytic vs refined"
+HELP = ("curling shots, class given: >= 60 drawn surfaces across the classes' friction ranges (error vs "
+        "|mu - class mean|) beside the class-mean surfaces pvc_board and particleboard")
+
+#: Edges of the |mu - class mean| bins [-] (the widest class, composites, reaches 0.15).
+DMU_BINS = (0.0, 0.025, 0.05, 0.075, 0.10, 0.15)
+#: The same distance in the class prior's standard deviations, |mu - mean| / mu_spread [-]: the
+#: decision's interval is built from that spread (a class's range is read as mean +- 2 spreads).
+Z_BINS = (0.0, 0.5, 1.0, 1.5, 2.0)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -33,7 +56,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mode", choices=["arm", "block"], default="arm",
                         help="arm: the SimUR5 delivers every shot (default); block: release state given")
     parser.add_argument("--surfaces", default="pvc_board,particleboard",
-                        help="comma-separated surface names (default pvc_board,particleboard)")
+                        help="the class-mean reference rows: comma-separated catalog surface names "
+                             "(default pvc_board,particleboard; '' for none)")
+    parser.add_argument("--drawn-per-category", type=int, default=8,
+                        help="drawn surfaces per class, spread over its friction range (default 8: 64 in all)")
+    parser.add_argument("--drawn-shots", type=int, default=1,
+                        help="shots of each type (slide, raise, takeout) per drawn surface (default 1)")
+    parser.add_argument("--drawn-mode", choices=["arm", "block"], default="block",
+                        help="delivery of the drawn-surface shots (default block)")
+    parser.add_argument("--drawn-seed", type=int, default=30_000,
+                        help="draw_unseen seed of the drawn surfaces (default 30000)")
     parser.add_argument("--target-distance", type=float, default=0.20,
                         help="slide target from the grasp point [m] (default 0.20)")
     parser.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
@@ -124,7 +156,11 @@ def run(args: argparse.Namespace) -> dict:
         surface = get_surface(name)
         mu_true = surface.mu_kinetic
         correct, wrong = surface.category, _wrong_class(surface.category, table)
-        entry: dict = {"category": correct, "mu_true": mu_true, "wrong_class_name": wrong,
+        d_mu = mu_true - table.get(correct).mu_mean
+        entry: dict = {"label": (f"class-mean reference: catalog surface {d_mu:+.3f} from its class mean, "
+                                 "so with the class given its friction is as good as known"),
+                       "mu_minus_class_mean": d_mu,
+                       "category": correct, "mu_true": mu_true, "wrong_class_name": wrong,
                        "mu_belief_correct": table.get(correct).mu_mean,
                        "mu_belief_wrong": table.get(wrong).mu_mean}
         seed0 = args.seed * 1_000_003 + si * 100_000
@@ -178,6 +214,7 @@ def run(args: argparse.Namespace) -> dict:
         surfaces[name] = entry
     bar.close()
     result["surfaces"] = surfaces
+    result["drawn"] = _drawn(args, table, sheet, limits, noise, target)
 
     def pick(path):
         out = {}
@@ -200,5 +237,157 @@ def run(args: argparse.Namespace) -> dict:
         "takeout_success_learned": pick(["surface_aware", "takeout", "success_rate"]),
         "paper": {"asde_correct_m": "<= 0.04", "asde_wrong_m": "> 0.15",
                   "raise_success": 0.733, "takeout_success": 0.800},
+        "vs_distance_from_class_mean": _beside(result["drawn"], surfaces, table),
     }
     return result
+
+
+# ---------------------------------------------------------------------------- drawn surfaces
+def spread_draws(category: str, k: int, seed: int, pool_factor: int = 16) -> list:
+    """`k` never-seen materials of `category` whose mu spreads evenly over the prior's range:
+    from `pool_factor * k` draws (`draw_unseen(category, ., seed)`), the one nearest the
+    centre of each of k equal-width mu strata (each material used once); sorted by mu."""
+    from robots.sim.surfaces import CATEGORY_PRIORS, draw_unseen
+
+    if k <= 0:
+        return []
+    pool = draw_unseen(category, pool_factor * k, seed)
+    rng_mu = CATEGORY_PRIORS[category].mu_kinetic
+    picked: list = []
+    for j in range(k):
+        aim = rng_mu.lo + (j + 0.5) * (rng_mu.hi - rng_mu.lo) / k
+        best = min((s for s in pool if s not in picked), key=lambda s: abs(s.mu_kinetic - aim))
+        picked.append(best)
+    return sorted(picked, key=lambda s: s.mu_kinetic)
+
+
+def _bin_of(x: float, edges=DMU_BINS) -> int:
+    return int(np.clip(np.searchsorted(edges, x, side="right") - 1, 0, len(edges) - 2))
+
+
+def _figures(shot: str, rows: list[dict]) -> dict:
+    """n, slide: ASDE / median |error| / within 1 cm; raise, takeout: success; all: the share of
+    stops inside the predicted 5-95 % interval."""
+    done = [r for r in rows if "error_m" in r]
+    d: dict = {"n": len(rows), "infeasible": len(rows) - len(done)}
+    if not done:
+        return d
+    err = np.abs([r["error_m"] for r in done])
+    if shot == "slide":
+        d.update(asde_m=float(err.mean()), median_abs_error_m=float(np.median(err)),
+                 within_0_01_m=float(np.mean([r["success"] for r in done])))
+    else:
+        d["success_rate"] = float(np.mean([r["success"] for r in done]))
+    d["stop_in_predicted_interval"] = float(np.mean([r["in_interval"] for r in done]))
+    return d
+
+
+def _drawn(args: argparse.Namespace, table, sheet, limits, noise, target: float) -> dict:
+    """The drawn-surface part (module docstring): per-shot records and figures per bin."""
+    from policies.curling import execute_shot, refine_release
+    from reasoning.decision import choose_release, class_belief
+    from reasoning.errors import InfeasibleShotError
+    from reasoning.shots import SHOTS
+    from robots.sim.surfaces import CATEGORIES
+
+    k, reps = int(args.drawn_per_category), int(args.drawn_shots)
+    alpha, m = table.block_alpha, table.block.mass_kg
+    drawn = [s for c in CATEGORIES for s in spread_draws(c, k, args.drawn_seed)]
+    plans: dict = {}
+
+    def plans_for(category: str, shot: str):
+        """(decision, {analytic, refined} plans) from the class prior: the same for every
+        surface of the class (the belief does not know the surface), so made once."""
+        if (category, shot) not in plans:
+            belief = class_belief(category, table)
+            try:
+                d = choose_release(shot, belief, alpha=alpha, m_a_kg=m, m_b_kg=m, limits=limits, sheet=sheet,
+                                   target_m=target if shot == "slide" else None,
+                                   sigma_m=noise.outcome_sigma_m(0.2))
+                out = {"analytic": d.plan}
+                try:
+                    out["refined"], _ = refine_release(d.plan, sheet, limits, alpha=alpha, m_a_kg=m, m_b_kg=m,
+                                                       mode=args.drawn_mode, mu=belief.mean)
+                except InfeasibleShotError as exc:
+                    out["refined"] = str(exc)
+                plans[(category, shot)] = (d, out)
+            except InfeasibleShotError as exc:
+                plans[(category, shot)] = (None, {"analytic": str(exc), "refined": str(exc)})
+        return plans[(category, shot)]
+
+    records: list[dict] = []
+    bar = tqdm(total=len(drawn) * len(SHOTS) * reps * 2, desc="curling shots (drawn)", unit="shot", leave=False)
+    for si, surface in enumerate(drawn):
+        mu, cat = float(surface.mu_kinetic), surface.category
+        d_mu = mu - table.get(cat).mu_mean
+        for ki, shot in enumerate(SHOTS):
+            decision, by_plan = plans_for(cat, shot)
+            for r in range(reps):
+                seed = args.seed * 1_000_003 + 500_000 + 100 * si + 10 * ki + r
+                for which, plan in by_plan.items():
+                    rec = {"surface": surface.name, "category": cat, "mu_true": mu, "mu_minus_class_mean": d_mu,
+                           "z": d_mu / table.get(cat).mu_spread,
+                           "shot": shot, "plan": which, "seed": seed}
+                    if isinstance(plan, str):
+                        rec["infeasible"] = plan
+                    else:
+                        o = execute_shot(plan, mu, sheet, alpha=alpha, m_a_kg=m, m_b_kg=m, noise=noise,
+                                         seed=seed, mode=args.drawn_mode, limits=limits)
+                        lo, hi = decision.interval_m
+                        stop = o.stop_a_m if shot == "slide" else o.stop_b_m
+                        rec.update(error_m=float(o.error_m), success=bool(o.success), stop_m=float(stop),
+                                   interval_m=[float(lo), float(hi)], in_interval=bool(lo <= stop <= hi))
+                    records.append(rec)
+                    bar.update(1)
+    bar.close()
+
+    bins = [{"abs_mu_minus_class_mean": [DMU_BINS[i], DMU_BINS[i + 1]]} for i in range(len(DMU_BINS) - 1)]
+    figures: dict = {}
+    for shot in SHOTS:
+        figures[shot] = {}
+        for which in ("analytic", "refined"):
+            rows = [r for r in records if r["shot"] == shot and r["plan"] == which]
+            figures[shot][which] = {
+                "all": _figures(shot, rows),
+                "by_abs_mu_minus_class_mean": [
+                    {**b, **_figures(shot, [r for r in rows if _bin_of(abs(r["mu_minus_class_mean"])) == i])}
+                    for i, b in enumerate(bins)],
+                "by_abs_z": [
+                    {"abs_z": [Z_BINS[i], Z_BINS[i + 1]],
+                     **_figures(shot, [r for r in rows if _bin_of(abs(r["z"]), Z_BINS) == i])}
+                    for i in range(len(Z_BINS) - 1)],
+                "by_class": {c: _figures(shot, [r for r in rows if r["category"] == c]) for c in CATEGORIES},
+            }
+    mus = {c: [float(s.mu_kinetic) for s in drawn if s.category == c] for c in CATEGORIES}
+    return {
+        "label": ("never-seen materials (draw_unseen) spread over each class's friction range; the class is "
+                  "given, the belief is its prior (mean, spread) from reasoning/materials.toml"),
+        "surfaces": len(drawn), "per_class": k, "shots_per_type": reps, "mode": args.drawn_mode,
+        "draw_seed": args.drawn_seed,
+        "mu_per_class": {c: {"min": min(v), "max": max(v), "class_mean": table.get(c).mu_mean}
+                         for c, v in mus.items() if v},
+        "surfaces_per_bin": [
+            {**b, "n": sum(_bin_of(abs(float(s.mu_kinetic) - table.get(s.category).mu_mean)) == i for s in drawn)}
+            for i, b in enumerate(bins)],
+        "figures": figures,
+        "shots": records,
+    }
+
+
+def _beside(drawn: dict, named: dict, table) -> dict:
+    """Per shot and plan: the drawn surfaces' figures per |mu - class mean| bin, and beside
+    them the class-mean reference surfaces' correct-class figures."""
+    out: dict = {}
+    for shot, by_plan in drawn["figures"].items():
+        out[shot] = {}
+        for which, f in by_plan.items():
+            rows = {f"drawn |dmu| {b['abs_mu_minus_class_mean'][0]:.3f}-{b['abs_mu_minus_class_mean'][1]:.3f}":
+                    {k: v for k, v in b.items() if k != "abs_mu_minus_class_mean"}
+                    for b in f["by_abs_mu_minus_class_mean"]}
+            rows["drawn, all"] = f["all"]
+            for name, e in named.items():
+                cell = e.get("correct_class", {}).get(shot, {}).get(which, {})
+                rows[f"class-mean surface {name} (dmu {e['mu_minus_class_mean']:+.3f})"] = {
+                    k: v for k, v in cell.items() if k in ("n", "asde_m", "within_0.01_m", "success_rate")}
+            out[shot][which] = rows
+    return out
