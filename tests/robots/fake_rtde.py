@@ -6,6 +6,11 @@ speedL integrates the TCP position over the period given. A flat surface at `sur
 stiffness `stiffness_npm` and friction `mu` produces the TCP force; in force mode the tool sits
 at the depth where the surface returns the commanded press (an ideal force controller).
 `fail_on={"speedL": 10}` makes the 10th speedL call raise, to test the stop-on-exception path.
+
+Extensions for the real-cell drivers (robots/real/, robots/rtde_ur5.py's connection part):
+`FakeUR` also carries the controller's speed slider, speed scaling, safety and robot modes and
+standard digital I/O (defaults: a normal, running arm at 100 %); `FakeReceive` reads them with
+ur_rtde's getters and `FakeIO` is `RTDEIOInterface`'s `setStandardDigitalOut`/`setSpeedSlider`.
 """
 
 from __future__ import annotations
@@ -39,6 +44,14 @@ class FakeUR:
     force_mode_press_n: float | None = None
     velocity_ub: np.ndarray = field(default_factory=lambda: np.zeros(6))
     period: int = 0
+    speed_slider: float = 1.0          # getTargetSpeedFraction: the pendant's speed slider
+    speed_scaling: float = 1.0         # getSpeedScaling: slider x safety/trajectory limiting
+    safety_mode: int = 1               # UR SafetyMode: 1 normal, 2 reduced, 3 protective stop, ...
+    robot_mode: int = 7                # UR RobotMode: 7 running
+    runtime_state: int = 1             # 1 stopped (no program), 2 playing
+    payload_kg: float = 0.0
+    digital_out: dict = field(default_factory=dict)   # standard digital outputs written (pin -> level)
+    digital_in: dict = field(default_factory=dict)    # standard digital inputs read (pin -> level)
 
     def __post_init__(self):
         self.q = np.asarray(self.q, dtype=float)
@@ -166,6 +179,53 @@ class FakeReceive:
 
     def getActualTCPSpeed(self):
         return list(self.arm.velocity_ub)
+
+    def getTargetSpeedFraction(self):
+        return self.arm.speed_slider
+
+    def getSpeedScaling(self):
+        return self.arm.speed_scaling
+
+    def getSafetyMode(self):
+        return self.arm.safety_mode
+
+    def getRobotMode(self):
+        return self.arm.robot_mode
+
+    def getRuntimeState(self):
+        return self.arm.runtime_state
+
+    def isProtectiveStopped(self):
+        return self.arm.safety_mode == 3
+
+    def isEmergencyStopped(self):
+        return self.arm.safety_mode in (6, 7)
+
+    def getPayload(self):
+        return self.arm.payload_kg
+
+    def getDigitalInState(self, pin):
+        return bool(self.arm.digital_in.get(int(pin), False))
+
+
+class FakeIO:
+    """ur_rtde's RTDEIOInterface: standard digital outputs and the speed slider, recorded on the arm.
+    `on_write(pin, level)` (optional) lets a test wire an output to an input (a gripper sensor)."""
+
+    def __init__(self, arm: FakeUR, on_write=None):
+        self.arm, self.on_write = arm, on_write
+
+    def setStandardDigitalOut(self, pin, level):
+        self.arm.record("setStandardDigitalOut", int(pin), bool(level))
+        self.arm.digital_out[int(pin)] = bool(level)
+        if self.on_write is not None:
+            self.on_write(int(pin), bool(level))
+        return True
+
+    def setSpeedSlider(self, fraction):
+        self.arm.record("setSpeedSlider", float(fraction))
+        self.arm.speed_slider = float(fraction)
+        return True
 
 
 class FakeGripper:
