@@ -22,13 +22,24 @@ contact from current deviations with no settable force threshold, so they are no
 Any exception inside a motion sends `forceModeStop` (when in force mode) and `speedStop`;
 leaving `with robot:` on an exception also sends `stopScript`.
 
-The gripper is whatever object with `open()`/`close()` is injected (`gripper=`), e.g. a thin
-wrapper over a Robotiq or OnRobot driver; without one, gripper commands raise `RobotError`.
+The gripper is whatever object with `open()`/`close()` is injected (`gripper=`), e.g.
+`robots.real.gripper.Robotiq2F` or `UrDigitalOutGripper`; without one, gripper commands raise
+`RobotError`.
+
+Connecting (`connect_rtde`): a TCP probe of the RTDE port (30004) with a timeout first, so that an
+unreachable controller is a `RobotUnreachableError` naming the host, the port and what to check
+within `RtdeConfig.connect_timeout_s`, never ur_rtde's `RuntimeError` traceback; then the receive
+interface (read-only), then the control interface (which uploads ur_rtde's control script and
+needs Remote Control mode on e-Series). `controller_limits()` reads the speed slider, the speed
+scaling and the safety and robot modes (what RTDE exposes; the safety configuration's own joint
+and TCP limits are not readable over RTDE and stay in `robots.limits` / the cell file).
 """
 
 from __future__ import annotations
 
 import contextlib
+import re
+import socket
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,8 +69,13 @@ from robots.limits import (
 )
 from robots.model import T_BASELINK_URBASE, UR5Config, load_ur5
 from robots.planning import JointTrajectory, plan_joint_move, plan_line, trapezoid_profile
+from robots.real.errors import RobotUnreachableError
 
-__all__ = ["RtdeConfig", "RtdeUR5", "matrix_to_pose_vector", "pose_vector_to_matrix"]
+__all__ = ["ControllerLimits", "RTDE_PORT", "RtdeConfig", "RtdeUR5", "connect_rtde", "matrix_to_pose_vector",
+           "pose_vector_to_matrix"]
+
+RTDE_PORT = 30004
+"""The UR controller's RTDE port (ur_rtde's receive, control and IO interfaces all use it)."""
 
 _R_BL_UB = np.asarray(T_BASELINK_URBASE)[:3, :3]
 
@@ -93,6 +109,8 @@ class RtdeConfig:
         T_start it looks for the surface [m]. force_mode_limits: forceMode limits (compliant
         axis: max speed [m/s]; others: max deviation [m], [rad]). lift_m: lift after a swipe [m].
     servo_lookahead_s, servo_gain: servoJ parameters for trajectory following.
+    connect_timeout_s: how long the TCP probe of the RTDE port waits before the robot counts as
+        unreachable [s].
     """
 
     frequency_hz: float = 500.0
@@ -108,6 +126,118 @@ class RtdeConfig:
     approach_accel_mps2: float = 0.5
     servo_lookahead_s: float = 0.1
     servo_gain: float = 300.0
+    connect_timeout_s: float = 3.0
+
+
+# ---------------------------------------------------------------------------- connection
+_SAFETY_MODES = {1: "NORMAL", 2: "REDUCED", 3: "PROTECTIVE_STOP", 4: "RECOVERY", 5: "SAFEGUARD_STOP",
+                 6: "SYSTEM_EMERGENCY_STOP", 7: "ROBOT_EMERGENCY_STOP", 8: "VIOLATION", 9: "FAULT",
+                 10: "VALIDATE_JOINT_ID", 11: "UNDEFINED_SAFETY_MODE", 12: "AUTOMATIC_MODE_SAFEGUARD_STOP",
+                 13: "SYSTEM_THREE_POSITION_ENABLING_STOP"}
+_ROBOT_MODES = {-1: "NO_CONTROLLER", 0: "DISCONNECTED", 1: "CONFIRM_SAFETY", 2: "BOOTING", 3: "POWER_OFF",
+                4: "POWER_ON", 5: "IDLE", 6: "BACKDRIVE", 7: "RUNNING", 8: "UPDATING_FIRMWARE"}
+_CHECK_ROBOT = ("that the robot is powered on and booted, that this machine reaches it (`ping {host}`, same "
+                "subnet), that no firewall blocks TCP 30001-30004 and 29999, and the address (--host or the "
+                "cell file's [robot] host); nothing was sent to the robot")
+_CHECK_CONTROL = ("that the robot is in Remote Control mode (e-Series: the pendant's top-right icon), that no "
+                  "program is running on the pendant and no other ur_rtde client holds the control "
+                  "interface, and that the robot is not in a protective or emergency stop; nothing was moved")
+
+
+def _ur_rtde_port(message: str, default: int) -> int:
+    m = re.search(r" at (\d+)", message)
+    return int(m.group(1)) if m else default
+
+
+def connect_rtde(host: str, frequency_hz: float, control=None, receive=None, timeout_s: float = 3.0,
+                 port: int = RTDE_PORT, make_control=None, make_receive=None):
+    """Connect ur_rtde's receive and control interfaces to the controller at `host`.
+
+    A TCP probe of `port` (RTDE, 30004) with `timeout_s` [s] comes first; any failure is a
+    `RobotUnreachableError` naming host, port and what to check. `control`/`receive` already given
+    are kept; `make_control`/`make_receive` replace ur_rtde's constructors (tests).
+    Returns (control, receive).
+    """
+    address = f"{host}:{port}"
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s):
+            pass
+    except OSError as exc:
+        why = (f"no answer within {timeout_s:g} s" if isinstance(exc, TimeoutError)
+               else f"{type(exc).__name__}: {exc.strerror or exc}")
+        raise RobotUnreachableError("UR controller (RTDE)", address, f"cannot connect ({why})",
+                                    _CHECK_ROBOT.format(host=host)) from None
+    if make_receive is None or make_control is None:
+        try:
+            import rtde_control
+            import rtde_receive
+        except ImportError as exc:
+            raise RobotError(f"ur_rtde is not installed ({exc}); `pip install ur_rtde` (a curlbot "
+                             "dependency: reinstall with `pip install -e .`)") from None
+        make_receive = make_receive or rtde_receive.RTDEReceiveInterface
+        make_control = make_control or rtde_control.RTDEControlInterface
+    if receive is None:
+        try:
+            receive = make_receive(host, frequency_hz)
+        except RuntimeError as exc:
+            raise RobotUnreachableError("UR controller (RTDE)", f"{host}:{_ur_rtde_port(str(exc), port)}",
+                                        f"ur_rtde's receive interface could not connect ({exc})",
+                                        _CHECK_ROBOT.format(host=host)) from None
+    if control is None:
+        try:
+            control = make_control(host, frequency_hz)
+        except RuntimeError as exc:
+            with contextlib.suppress(Exception):
+                receive.disconnect()
+            raise RobotUnreachableError("UR controller (RTDE control)", f"{host}:{_ur_rtde_port(str(exc), port)}",
+                                        f"the robot answers but ur_rtde's control interface could not start "
+                                        f"({exc})", _CHECK_CONTROL) from None
+    return control, receive
+
+
+@dataclass(frozen=True)
+class ControllerLimits:
+    """What the UR controller says about its own limits (RTDE), read before a fast motion.
+
+    speed_slider: the pendant's speed slider, getTargetSpeedFraction [0..1]; speed_scaling: the
+    scaling actually applied (slider x the controller's own limiting), getSpeedScaling [0..1];
+    safety_mode / robot_mode: UR's codes and names (NORMAL / RUNNING when all is well);
+    protective_stop, emergency_stop: the two stop flags. None where the controller did not say.
+    """
+
+    speed_slider: float | None
+    speed_scaling: float | None
+    safety_mode: int | None
+    safety_mode_name: str
+    robot_mode: int | None
+    robot_mode_name: str
+    protective_stop: bool | None
+    emergency_stop: bool | None
+
+    def problems(self, min_speed_fraction: float = 1.0) -> list[str]:
+        """Why a motion planned at full speed would not run as planned (empty when it would)."""
+        out = []
+        if self.safety_mode is not None and self.safety_mode != 1:
+            out.append(f"safety mode {self.safety_mode_name} ({self.safety_mode}), not NORMAL")
+        if self.robot_mode is not None and self.robot_mode != 7:
+            out.append(f"robot mode {self.robot_mode_name} ({self.robot_mode}), not RUNNING")
+        if self.protective_stop:
+            out.append("a protective stop is active")
+        if self.emergency_stop:
+            out.append("an emergency stop is active")
+        if self.speed_slider is not None and self.speed_slider < min_speed_fraction - 1e-9:
+            out.append(f"the speed slider is at {100 * self.speed_slider:.0f} % (needs {100 * min_speed_fraction:.0f} %)")
+        if self.speed_scaling is not None and self.speed_scaling < min_speed_fraction - 1e-9:
+            out.append(f"the controller scales speeds to {100 * self.speed_scaling:.0f} %")
+        return out
+
+    def check(self, what: str = "a fast shot", min_speed_fraction: float = 1.0) -> None:
+        """SafetyError naming each reading that would make `what` run slower than planned."""
+        bad = self.problems(min_speed_fraction)
+        if bad:
+            raise SafetyError(f"{what} refused before moving: " + "; ".join(bad) +
+                              " (a curling release at a scaled speed misses its target: set the slider to "
+                              "100 % and clear the stop on the pendant)")
 
 
 class RtdeUR5(Robot):
@@ -127,15 +257,38 @@ class RtdeUR5(Robot):
         self.kin = Kinematics(self.model)
         self.limits = limits if limits is not None else ur5_limits(self.model)
         if control is None or receive is None:  # a real connection: only then import ur_rtde
-            import rtde_control
-            import rtde_receive
-
-            control = control or rtde_control.RTDEControlInterface(host, self.config.frequency_hz)
-            receive = receive or rtde_receive.RTDEReceiveInterface(host, self.config.frequency_hz)
+            control, receive = connect_rtde(host, self.config.frequency_hz, control=control, receive=receive,
+                                            timeout_s=self.config.connect_timeout_s)
+        self.host = host
         self.control, self.receive, self.gripper = control, receive, gripper
         self._force_mode = False
         self._dt = 1.0 / self.config.frequency_hz
         self.control.setTcp(matrix_to_pose_vector(self.model.config.tcp_offset))
+
+    def controller_limits(self) -> ControllerLimits:
+        """The speed slider, speed scaling, safety and robot modes as the controller reports them
+        (getters this ur_rtde version lacks read as None). `.check()` refuses a fast motion."""
+        def read(name):
+            fn = getattr(self.receive, name, None)
+            if fn is None:
+                return None
+            try:
+                return fn()
+            except RuntimeError as exc:
+                raise RobotUnreachableError("UR controller (RTDE)", f"{self.host}:{RTDE_PORT}",
+                                            f"{name} failed ({exc})", _CHECK_ROBOT.format(host=self.host)) from None
+
+        sm, rm = read("getSafetyMode"), read("getRobotMode")
+        slider, scaling = read("getTargetSpeedFraction"), read("getSpeedScaling")
+        ps, es = read("isProtectiveStopped"), read("isEmergencyStopped")
+        return ControllerLimits(
+            speed_slider=None if slider is None else float(slider),
+            speed_scaling=None if scaling is None else float(scaling),
+            safety_mode=None if sm is None else int(sm),
+            safety_mode_name=_SAFETY_MODES.get(int(sm), "UNKNOWN") if sm is not None else "unknown",
+            robot_mode=None if rm is None else int(rm),
+            robot_mode_name=_ROBOT_MODES.get(int(rm), "UNKNOWN") if rm is not None else "unknown",
+            protective_stop=None if ps is None else bool(ps), emergency_stop=None if es is None else bool(es))
 
     # ============================================================== frames
     @staticmethod
