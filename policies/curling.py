@@ -2,7 +2,11 @@
 
 One shot = put block a at the grasp point (and b at the house's front edge for a raise or a
 takeout), deliver a at the planned release (x_r, v_r), let the blocks slide on the lane with the
-surface's TRUE friction, and measure where they stop from the simulator state.
+surface's TRUE friction, and read where they stop from the simulator state (`ShotOutcome`: the
+simulation's truth, for reports and for rollouts on a believed friction). With `measure=True`
+the shot also says what a real cell would know of it (`ShotObservation`): the release as the
+robot knows it and the stops as the overhead lane camera measures them
+(`policies.outcome.measure_stops`). Decisions that learn from a shot read only that.
 
 Two delivery modes, and every outcome says which one ran:
 
@@ -40,6 +44,7 @@ from robots.sim.world import World, WorldConfig
 __all__ = [
     "FrictionField",
     "NoiseModel",
+    "ShotObservation",
     "ShotOutcome",
     "SlideStep",
     "arm_limits_for",
@@ -118,16 +123,46 @@ class FrictionField:
         return np.clip(d, -0.5, 0.5)
 
 
+@dataclass(frozen=True)
+class ShotObservation:
+    """What the cell itself knows of one shot: nothing here is read from the simulator's state.
+
+    release_x_m [m] / release_v_mps [m/s]: where and how fast the robot let a go, as it knows
+        it. "arm": the arm's measured TCP (the jaw centre) at the release instant: its x and its
+        velocity along the lane (`Robot.timed_release`), not the block body's velocity. "block"
+        (no arm delivers): the commanded x_r and v_r; the release errors an arm would add
+        (timing, speed tracking, grasp offset: `NoiseModel`) stay unknown to the robot and
+        belong in a learner's likelihood (`release_sigma_m`), never in these numbers.
+    release_from: "measured TCP" or "commanded (block mode: no arm to measure)".
+    stop_a_m / stop_b_m [m]: x of a's and b's rest positions measured by the lane camera
+        (NaN b for a slide); lateral_a_m / lateral_b_m: their y from the lane centre line [m].
+    """
+
+    release_x_m: float
+    release_v_mps: float
+    release_from: str
+    stop_a_m: float
+    stop_b_m: float
+    lateral_a_m: float
+    lateral_b_m: float
+
+
 @dataclass
 class ShotOutcome:
-    """What one executed shot did (lane coordinates s = world x [m]).
+    """What one executed shot did, read from the simulator (lane coordinates s = world x [m]).
+
+    Simulation truth: for reports, for the analytic-vs-simulator checks and for rollouts on a
+    BELIEVED friction (`refine_release`). A decision about the real lane reads `observation`.
 
     mode: "arm" or "block" (how a was delivered). plan: the release that was commanded.
-    release_x_m / release_v_mps: a's actual state at the release (after noise / as measured).
+    release_x_m / release_v_mps: a's state at the release in the simulator (after noise): the
+        TCP x and the block body's velocity just after opening (arm), the noisy state given to
+        the block (block).
     stop_a_m / stop_b_m: where the blocks stopped (NaN b for a slide); lateral_*: their y [m].
     error_m: slide: stop_a - target; raise: stop_b - tee; takeout: stop_b - house exit.
     success: by `reasoning.shots.success`. mu_true: the lane's friction.
     track: (t [s], x_a, y_a, x_b, y_b) samples for plots.
+    observation: what the cell measured (`execute_shot(..., measure=True)`), else None.
     """
 
     shot: str
@@ -143,6 +178,7 @@ class ShotOutcome:
     success: bool
     mu_true: float
     track: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 5)))
+    observation: ShotObservation | None = None
 
     def as_dict(self) -> dict:
         d = asdict(self)
@@ -297,7 +333,8 @@ def execute_shot(plan: ReleasePlan, mu_true: float, sheet: Sheet, *, alpha: floa
                  m_a_kg: float = 0.1, m_b_kg: float = 0.1, noise: NoiseModel = NoiseModel(),
                  seed: int = 0, mode: str = "block", world_config: WorldConfig | None = None,
                  limits: ArmLimits | None = None, record: bool = False,
-                 tolerance_m: float = 0.01, observe=None, on_frame=None) -> ShotOutcome:
+                 tolerance_m: float = 0.01, observe=None, on_frame=None,
+                 measure: bool = False) -> ShotOutcome:
     """Execute `plan` on a lane of true friction `mu_true` and measure the stops.
 
     Args:
@@ -307,6 +344,10 @@ def execute_shot(plan: ReleasePlan, mu_true: float, sheet: Sheet, *, alpha: floa
         noise: execution noise (seeded from `seed`).
         mode: "arm" (SimUR5 + IK-planned line + timed release) or "block" (release state given).
         tolerance_m: slide success window [m].
+        observe: `observe(world, robot)` is called once the blocks rest (robot None in block
+            mode), after the camera's look when `measure` is set.
+        measure: also fill `ShotOutcome.observation`: the release as the robot knows it and the
+            stops by the lane camera (`policies.outcome.measure_stops`, ~0.25 s per shot).
     """
     if mode not in MODES:
         raise ConfigError(f"mode {mode!r} is not one of {MODES}")
@@ -318,13 +359,25 @@ def execute_shot(plan: ReleasePlan, mu_true: float, sheet: Sheet, *, alpha: floa
     grasp = rng.normal(0.0, noise.grasp_sigma_m, 2) if noise.grasp_sigma_m > 0 else np.zeros(2)
     place = rng.normal(0.0, noise.placement_sigma_m, 2) if noise.placement_sigma_m > 0 else np.zeros(2)
     shot = plan.shot
+    seen: dict = {}
+    look = observe
+    if measure:
+        def look(world, robot) -> None:
+            from policies.outcome import measure_stops
+
+            y0 = _lane_y(world.config)
+            for name, xy in measure_stops(world, robot, shot).items():
+                seen[name] = (float(xy[0]), float(xy[1]) - y0)
+            if observe is not None:
+                observe(world, robot)
     if mode == "arm":
         out = _deliver_with_arm(plan, mu_true, sheet, alpha=alpha, m_a_kg=m_a_kg, m_b_kg=m_b_kg,
                                jitter_s=jitter, speed_scale=1.0 + v_err, grasp_offset_m=grasp,
                                b_offset_m=place, field_=field_, seed=seed,
                                world_config=world_config, limits=limits, record=record,
-                               observe=observe, on_frame=on_frame)
-        x_rel, v_rel, sa, sb, ya, yb, track = out
+                               observe=look, on_frame=on_frame)
+        x_rel, v_rel, sa, sb, ya, yb, track, tcp_x, tcp_v = out
+        known = (tcp_x, tcp_v, "measured TCP")
     else:
         # Block mode: the release state the arm would give, with the same noise sources.
         v_rel = plan.v_r_mps * (1.0 + v_err)
@@ -332,14 +385,23 @@ def execute_shot(plan: ReleasePlan, mu_true: float, sheet: Sheet, *, alpha: floa
         sa, sb, ya, yb, track = simulate_release(
             x_rel, v_rel, mu_true, sheet, shot, alpha, m_a_kg, m_b_kg, lateral_a_m=grasp[1],
             b_offset_m=(place[0], place[1]), field_=field_, seed=seed,
-            world_config=world_config, record=record, observe=observe, on_frame=on_frame)
+            world_config=world_config, record=record, observe=look, on_frame=on_frame)
+        # No arm, so no TCP to read: the robot knows only what it commanded (see ShotObservation).
+        known = (plan.x_r_m, plan.v_r_mps, "commanded (block mode: no arm to measure)")
+    observation = None
+    if measure:
+        nan2 = (float("nan"), float("nan"))
+        (ca, cya), (cb, cyb) = seen["a"], seen.get("b", nan2)
+        observation = ShotObservation(release_x_m=float(known[0]), release_v_mps=float(known[1]),
+                                      release_from=known[2], stop_a_m=ca, stop_b_m=cb,
+                                      lateral_a_m=cya, lateral_b_m=cyb)
     ok = bool(success(shot, sa, sb, sheet, plan.target_m, tolerance_m))
     ref = _target_of(shot, sheet, plan)
     err = (sa if shot == "slide" else sb) - ref
     return ShotOutcome(shot=shot, mode=mode, plan=plan, release_x_m=float(x_rel),
                        release_v_mps=float(v_rel), stop_a_m=sa, stop_b_m=sb, lateral_a_m=ya,
                        lateral_b_m=yb, error_m=float(err), success=ok, mu_true=float(mu_true),
-                       track=track)
+                       track=track, observation=observation)
 
 
 # ------------------------------------------------------------------------------ arm mode
@@ -364,7 +426,9 @@ def _deliver_with_arm(plan: ReleasePlan, mu_true: float, sheet: Sheet, *, alpha:
 
     approach=False starts the arm at the grasp pose (the bench: the grasp is not what is
     measured); approach=True comes down from above the block first.
-    Returns (x_release, v_release, stop_a, stop_b, y_a, y_b, track).
+    Returns (x_release, v_release, stop_a, stop_b, y_a, y_b, track, tcp_x, tcp_v): the simulated
+    release (TCP x, block body velocity) and stops, then the arm's measured TCP x [m] and TCP
+    velocity along the lane [m/s] at the release (what the robot itself knows).
     """
     from robots.errors import RobotError
     from robots.limits import ur5_limits
@@ -432,6 +496,7 @@ def _deliver_with_arm(plan: ReleasePlan, mu_true: float, sheet: Sheet, *, alpha:
         x_rel = float(rel.T_tcp[0, 3])
         v_obj = rel.object_velocity_mps
         v_rel = float(v_obj[0]) if np.all(np.isfinite(v_obj)) else float(rel.tcp_velocity_mps[0])
+        tcp_v = float(rel.tcp_velocity_mps[0])
         t0 = world.time_s
         if track is not None:   # the arm's braking ran past the release: start the track there
             track.append([rel.time_s, x_rel, float(rel.T_tcp[1, 3])]
@@ -446,23 +511,71 @@ def _deliver_with_arm(plan: ReleasePlan, mu_true: float, sheet: Sheet, *, alpha:
         sb = yb = float("nan")
     else:
         sb, yb = float(states[1].position_m[0]), float(states[1].position_m[1]) - y0
-    return x_rel, v_rel, sa, sb, ya, yb, np.asarray(track if record else np.zeros((0, 5)), float)
+    return (x_rel, v_rel, sa, sb, ya, yb, np.asarray(track if record else np.zeros((0, 5)), float),
+            x_rel, tcp_v)
 
 
 # ------------------------------------------------------------------------------ slide task
+#: Relative difference between the arm's measured TCP speed at the release and the block's
+#: speed just after the jaws open [-]. Measured on noiseless arm slides at 0.83 / 1.04 / 1.35 m/s:
+#: the TCP reads 0.29 / 0.32 / 0.41 % fast; taken as an uncertainty of 0.4 %.
+ARM_RELEASE_SPEED_REL_SIGMA = 0.004
+
+
+def _slide_sigma_m(observation: ShotObservation, noise: NoiseModel, distance_m: float,
+                   camera_sigma_m: float) -> float:
+    """Standard deviation [m] of an observed slide (camera stop minus the known release point)
+    around v^2 / (2 mu g) with the known release speed, for a given mu.
+
+    What the robot does not know of its own release enters here. Block mode knows only the
+    command: the speed error (2 s_v d), the grasp offset and the timing jitter's v dt are all
+    unknown. The arm's measured TCP already contains its speed tracking and its timing; left
+    are the grasp offset and the TCP-to-block speed difference at the opening. Both add the
+    lane camera's error and the friction field's share (relative variation, half of it left
+    after averaging along the slide).
+    """
+    d = max(float(distance_m), 0.0)
+    v = observation.release_v_mps
+    if observation.release_from.startswith("commanded"):
+        speed_rel = noise.speed_rel_sigma
+        x_sigma = math.hypot(noise.grasp_sigma_m, v * noise.release_jitter_s)
+    else:
+        speed_rel = ARM_RELEASE_SPEED_REL_SIGMA
+        x_sigma = noise.grasp_sigma_m
+    return math.sqrt((2.0 * speed_rel * d) ** 2 + x_sigma ** 2 + camera_sigma_m ** 2
+                     + (noise.friction_rel_sigma * d / 2.0) ** 2)
+
+
 @dataclass
 class SlideStep:
-    """One shot of the surface-aware slide task: the plan, the outcome, the belief after."""
+    """One shot of the surface-aware slide task (lengths [m], lane coordinates).
+
+    The decision: v_r_mps [m/s] commanded, predicted_m and interval_m its median stop and 5-95 %
+    interval. What the cell observed, the belief update's only input: release_x_m,
+    release_v_mps, release_from (the release as the robot knows it, `ShotObservation`),
+    measured_stop_m and measured_error_m (a's stop by the lane camera, minus the target),
+    observed_distance_m and sigma_m (the slide the belief was updated with, its standard
+    deviation). The belief: mu_mean_before, mu_mean_after, mu_std_after [-].
+    Simulation truth, for the report only: stop_m and error_m (a's stop from the simulator's
+    state and its distance to the target), `outcome` (the whole `ShotOutcome`).
+    """
 
     shot: int
     v_r_mps: float
     predicted_m: float
     interval_m: tuple[float, float]
-    stop_m: float
-    error_m: float
+    release_x_m: float
+    release_v_mps: float
+    release_from: str
+    measured_stop_m: float
+    measured_error_m: float
+    observed_distance_m: float
+    sigma_m: float
+    mu_mean_before: float
     mu_mean_after: float
     mu_std_after: float
-    mu_mean_before: float
+    stop_m: float
+    error_m: float
     outcome: ShotOutcome = field(repr=False)
     belief_after: object = field(repr=False, default=None)   # the FrictionBelief after the shot
 
@@ -479,12 +592,23 @@ def surface_aware_slides(mu_true: float, target_m: float, shots: int, belief, *,
                          tolerance_m: float = 0.01, progress=None) -> list[SlideStep]:
     """The surface-aware slide task: K slides to `target_m` on a surface of unknown friction.
 
-    Each shot picks v_r by `reasoning.decision.choose_release` on the current belief, is
-    executed (noise on), and its observed slide (measured release point and speed -> measured
-    stop) updates the belief by Bayes (`FrictionBelief.update_slide`) for the next shot.
+    Each shot picks v_r by `reasoning.decision.choose_release` on the current belief (refined,
+    if asked, by rollouts on the belief's mean friction), is executed (noise on), and what the
+    cell observed of it updates the belief by Bayes (`FrictionBelief.update_slide`) for the
+    next shot: the release as the robot knows it (measured TCP; the command in block mode) and
+    a's stop measured by the lane camera (`ShotObservation`; sigma from `_slide_sigma_m` with
+    `measurement_sigma_m` [m] for the camera).
+
+    `mu_true` [-] is the simulated lane's friction: it goes to the executor and into the
+    report (`SlideStep.stop_m`, `error_m`, `outcome`), never into a decision
+    (tests/policies/test_slide_no_truth.py).
     """
-    from reasoning.belief import slide_sigma_m
     from reasoning.decision import choose_release
+
+    def shoot(plan: ReleasePlan, shot_seed: int) -> ShotOutcome:
+        """The cell: the one place that holds the true friction."""
+        return execute_shot(plan, mu_true, sheet, alpha=alpha, noise=noise, seed=shot_seed,
+                            mode=mode, limits=limits, tolerance_m=tolerance_m, measure=True)
 
     steps: list[SlideStep] = []
     rng = np.random.default_rng(seed)
@@ -496,20 +620,20 @@ def surface_aware_slides(mu_true: float, target_m: float, shots: int, belief, *,
         if refine:
             plan, _ = refine_release(plan, sheet, limits, alpha=alpha, mode=mode,
                                      mu=belief.mean)
-        out = execute_shot(plan, mu_true, sheet, alpha=alpha, noise=noise,
-                           seed=int(rng.integers(2 ** 31)), mode=mode, limits=limits,
-                           tolerance_m=tolerance_m)
-        # The robot knows where and how fast it let go (measured TCP); the stop is seen.
-        observed = out.stop_a_m - out.release_x_m
-        sigma = slide_sigma_m(observed, 0.0, math.hypot(measurement_sigma_m,
-                                                        noise.friction_rel_sigma * observed / 2))
+        out = shoot(plan, int(rng.integers(2 ** 31)))
+        seen = out.observation
+        observed = seen.stop_a_m - seen.release_x_m
+        sigma = _slide_sigma_m(seen, noise, observed, measurement_sigma_m)
         before = belief.mean
-        belief = belief.update_slide(out.release_v_mps, observed, sigma)
-        steps.append(SlideStep(shot=k + 1, v_r_mps=plan.v_r_mps, predicted_m=decision.median_m,
-                               interval_m=decision.interval_m, stop_m=out.stop_a_m,
-                               error_m=out.error_m, mu_mean_after=belief.mean,
-                               mu_std_after=belief.std, mu_mean_before=before, outcome=out,
-                               belief_after=belief))
+        belief = belief.update_slide(seen.release_v_mps, observed, sigma)
+        steps.append(SlideStep(
+            shot=k + 1, v_r_mps=plan.v_r_mps, predicted_m=decision.median_m,
+            interval_m=decision.interval_m, release_x_m=seen.release_x_m,
+            release_v_mps=seen.release_v_mps, release_from=seen.release_from,
+            measured_stop_m=seen.stop_a_m, measured_error_m=seen.stop_a_m - target_m,
+            observed_distance_m=observed, sigma_m=sigma, mu_mean_before=before,
+            mu_mean_after=belief.mean, mu_std_after=belief.std, stop_m=out.stop_a_m,
+            error_m=out.error_m, outcome=out, belief_after=belief))
         if progress is not None:
             progress(steps[-1])
     return steps

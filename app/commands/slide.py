@@ -3,9 +3,12 @@
 K slides to the same target on a surface the robot does not know. The first shot uses only the
 prior: by default the perceived one (the main job's perception stages: camera, grasp, swipe,
 shipped MTCNN -> the class mixture of the probabilities), or a flat mixture over the 8 classes
-(--prior flat), or --material CLASS's friction. Every observed stop (where the measured release
-point and speed sent the block) updates the friction belief by Bayes, so the next shot is aimed
-with what the previous ones revealed.
+(--prior flat), or --material CLASS's friction. After each shot the overhead lane camera
+measures where the block stopped, and that slide (from the release point and speed the robot
+knows: its measured TCP at the release with --mode arm, the commanded release with --mode
+block, which has no arm) updates the friction belief by Bayes, so the next shot is aimed with
+what the previous ones revealed. The surface's true friction drives the simulator and is
+printed for comparison; no decision reads it.
 """
 
 from __future__ import annotations
@@ -67,16 +70,20 @@ def run(args: argparse.Namespace) -> int:
               "mu_true": surface.mu_kinetic, "target_m": target,
               "prior": prior_name, "perception": perceived, "mode": args.mode,
               "noise": "off" if args.no_noise else "on",
+              "belief_learns_from": "lane-camera stops and the release as the robot knows it "
+                                    "(mu_true, stop_m, error_m: simulation truth, report only)",
               "shots": [s.as_dict() for s in steps]}
     if args.json:
         print(json.dumps(report, indent=2, default=float))
         return 0
     print(f"slide to {target:.3f} m ({args.target_distance:.3f} m from the grasp point) on "
-          f"{surface.name} (unknown to the robot; true mu {surface.mu_kinetic:.3f}), prior: "
-          f"{report['prior']}, delivered by {args.mode}")
+          f"{surface.name} (unknown to the robot; simulation truth mu {surface.mu_kinetic:.3f}), "
+          f"prior: {report['prior']}, delivered by {args.mode}")
     for s in steps:
         print(f"  shot {s.shot}: belief mu {s.mu_mean_before:.3f} -> v_r {s.v_r_mps:.4f} m/s, "
               f"predicted stop {s.predicted_m:.3f} m [{s.interval_m[0]:.3f}, {s.interval_m[1]:.3f}]"
-              f", stopped at {s.stop_m:.4f} m, error {s.error_m * 1000:+.1f} mm; belief after "
-              f"{s.mu_mean_after:.3f} +- {s.mu_std_after:.3f}")
+              f"; camera: stopped at {s.measured_stop_m:.4f} m, error {s.measured_error_m * 1000:+.1f} mm"
+              f" (simulator: {s.error_m * 1000:+.1f} mm); belief after "
+              f"{s.mu_mean_after:.3f} +- {s.mu_std_after:.3f} (from the camera's "
+              f"{s.observed_distance_m:.4f} m slide, {s.release_from.split(' (')[0]} release)")
     return 0

@@ -1,5 +1,6 @@
 """Curling shots executed in the PyBullet cell: simulator vs the analytic physics, plans that
-reproduce their own targets, the seeded noise model and the surface-aware slide task."""
+reproduce their own targets, the seeded noise model, what a measured shot observes, and the
+surface-aware slide task (that it learns from observations only: test_slide_no_truth.py)."""
 
 import dataclasses
 
@@ -63,6 +64,23 @@ def test_noise_model_is_seeded():
     c = execute_shot(plan, 0.35, SHEET, seed=6)
     assert a.stop_a_m == b.stop_a_m and a.stop_a_m != c.stop_a_m
     assert abs(a.stop_a_m - c.stop_a_m) < 0.02                   # noise, not chaos
+
+
+@pytest.mark.parametrize("mode", ["block", "arm"])
+def test_a_measured_shot_says_only_what_the_cell_knows(mode):
+    plan = solve_release("slide", 0.35, sheet=SHEET, limits=LIMITS, target_m=0.48)
+    out = execute_shot(plan, 0.35, SHEET, seed=3, mode=mode, measure=True)
+    seen = out.observation
+    assert abs(seen.stop_a_m - out.stop_a_m) < 0.003 and np.isnan(seen.stop_b_m)   # lane camera
+    if mode == "block":
+        # no arm: the robot knows its command, not the noisy state the block was given
+        assert (seen.release_x_m, seen.release_v_mps) == (plan.x_r_m, plan.v_r_mps)
+        assert out.release_v_mps != plan.v_r_mps
+    else:
+        # the arm's measured TCP speed, not the block body's: close to it, not equal
+        assert seen.release_from == "measured TCP"
+        assert seen.release_v_mps != out.release_v_mps
+        assert seen.release_v_mps == pytest.approx(out.release_v_mps, rel=0.01)
 
 
 def test_the_arm_planner_names_the_joint_speed_limit():
