@@ -77,16 +77,16 @@ def random_crop(x: Mapping[str, torch.Tensor], crop: Mapping[str, int], rng: np.
 
 def eval_crops(x: Mapping[str, torch.Tensor], crop: Mapping[str, int], k: int,
                uniform_frames: bool) -> list[dict[str, torch.Tensor]]:
-    """The evenly spaced crops averaged at test time. k = 0: as many as cover the recording
-    twice over (ceil(2 n / crop) + 1 with n the frames of the most-constrained modality, at most 32)."""
+    """The evenly spaced crops averaged at test time. k = 0: as many as cover the recording once,
+    overlapping (ceil(n / crop) + 1 with n the frames of the most-constrained modality, at most 32)."""
     if uniform_frames:
         c = next(iter(crop.values()))
         n = min(v.shape[0] for v in x.values())
-        k_ = k if k > 0 else min(32, int(np.ceil(2 * n / c)) + 1)
+        k_ = k if k > 0 else min(32, int(np.ceil(n / c)) + 1)
         return [{m: v[s:s + c] for m, v in x.items()} for s in crop_starts(n, c, k_)]
     m, spare = _reference(x, crop)
     n = x[m].shape[0]
-    k_ = k if k > 0 else min(32, int(np.ceil(2 * n / crop[m])) + 1)
+    k_ = k if k > 0 else min(32, int(np.ceil(n / crop[m])) + 1)
     if spare <= 0:
         return [_same_span(x, crop, 0.0)]
     fracs = [0.5] if k_ == 1 else list(np.linspace(0.0, 1.0, k_))

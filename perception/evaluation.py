@@ -189,13 +189,17 @@ def plot_confusion(confusion: Sequence[Sequence[int]], classes: Sequence[str], p
 
 def cross_validate(recordings: Sequence[Recording], config: TrainConfig, splits: Sequence[Split],
                    seeds: Sequence[int] = (0,), features: Sequence[dict] | None = None,
-                   progress: bool = True, check_leak: bool = True, refit: bool = False) -> dict:
+                   progress: bool = True, check_leak: bool = True, refit: bool = False,
+                   init_from: str | Path | None = None, normaliser_from: str = "pretrained") -> dict:
     """Train and test on every split for every seed; pooled metrics per seed, mean/std over seeds.
 
     Classes are the labels of all recordings (so a fold whose test category is absent from its
     training set still scores against the full label set). With `refit`, after early stopping
     on the validation materials the model is retrained on all training recordings for the
-    chosen number of epochs (keeping the validated temperature).
+    chosen number of epochs (keeping the validated temperature). `init_from` fine-tunes every
+    fold from one pretrained checkpoint (`normaliser_from` "data": normalisation refitted on
+    the fold's fitting recordings). `test_probabilities[seed][i]` holds each test recording's
+    probabilities.
     """
     recordings = list(recordings)
     labels = labels_of(recordings, config.label)
@@ -211,13 +215,14 @@ def cross_validate(recordings: Sequence[Recording], config: TrainConfig, splits:
     fold_log = []
     for seed, sp in bar:
         cfg = dataclasses.replace(config, seed=int(seed))
-        clf = train(recordings, cfg, train_idx=sp.train, features=features, classes=classes, progress=False)
+        clf = train(recordings, cfg, train_idx=sp.train, features=features, classes=classes, progress=False,
+                    init_from=init_from, normaliser_from=normaliser_from)
         if refit and not clf.info.get("closed_form"):  # a classical model is already fitted on every training recording
             best = int(clf.info["best_epoch"])
             refit_cfg = dataclasses.replace(cfg, epochs=max(1, best), patience=None)
             lrs = [h["lr"] for h in clf.info["history"][:best]] if all("lr" in h for h in clf.info["history"][:best]) else None
             clf2 = train(recordings, refit_cfg, train_idx=sp.train, val_idx=[], features=features, classes=classes,
-                         progress=False, lr_by_epoch=lrs)
+                         progress=False, lr_by_epoch=lrs, init_from=init_from, normaliser_from=normaliser_from)
             clf2.temperature = clf.temperature
             clf2.info["best_epoch"], clf2.info["epochs_run"] = best, clf.info["epochs_run"]
             clf = clf2
@@ -246,4 +251,5 @@ def cross_validate(recordings: Sequence[Recording], config: TrainConfig, splits:
         "accuracy_mean": float(accs.mean()), "accuracy_std": float(accs.std()),
         "per_seed": per_seed, "ensemble_accuracy": ens["accuracy"],
         "confusion": conf_total.tolist(), "classes": classes, "folds": fold_log,
+        "test_probabilities": {int(s): {int(i): [float(v) for v in row] for i, row in preds[s].items()} for s in seeds},
     }

@@ -94,7 +94,7 @@ class TrainConfig:
     crop_s: float | None = None    # random training crop length [s] per modality at its own frame rate
                                    # (overrides crop_frames); None = crop_frames decides
     eval_crops: int = 1            # evenly spaced crops averaged at test time (with crops); 0 = enough to
-                                   # cover each recording twice (sized to its length)
+                                   # cover each recording once, overlapping (sized to its length)
     val_fraction: float = 0.2      # share of the training materials (or recordings) held out for validation
     val_split: str = "material"    # "material" (unknown-material validation) | "random"
     seed: int = 0
@@ -614,11 +614,14 @@ def train(data: Dataset | Sequence[Recording], config: TrainConfig, train_idx: S
           classes: Sequence[str] | None = None, checkpoint_path: str | os.PathLike | None = None,
           resume: bool = False, init_from: str | os.PathLike | None = None, progress: bool = True,
           calibrate: bool = True, keep_training_state: bool = True,
-          lr_by_epoch: Sequence[float] | None = None) -> Classifier:
+          lr_by_epoch: Sequence[float] | None = None, normaliser_from: str = "pretrained") -> Classifier:
     """Train `config.model` on the recordings `train_idx` (default: all) of `data`.
 
     `lr_by_epoch`: the learning rate of each epoch, replayed instead of the config's schedule (a
     refit on all training recordings follows the rates the validated run used, `history[i]["lr"]`).
+    `normaliser_from` with `init_from`: "pretrained" keeps the pretrained normalisation (the
+    fine-tuned model reads inputs as the pretrained one did), "data" fits it on the fitting
+    recordings (another sensor or domain, e.g. simulated -> real sound).
 
     `val_idx` None draws validation from `train_idx` per `config.val_split`; pass [] to train for
     `config.epochs` without validation. `features` may carry precomputed (unnormalised) features
@@ -643,7 +646,10 @@ def train(data: Dataset | Sequence[Recording], config: TrainConfig, train_idx: S
     fit_idx, val_idx, classes, y = _indices_and_labels(recordings, config, train_idx, val_idx, classes, np_rng)
     pre, config = _pretrained(init_from, config, rates)
     features = _features_of(recordings, features, fit_idx + val_idx, config, progress)
-    normaliser = pre["normalisation"] if pre is not None else fit_normaliser([features[i] for i in fit_idx], config.modalities)
+    if normaliser_from not in ("pretrained", "data"):
+        raise ConfigError(f"normaliser_from {normaliser_from!r}; expected 'pretrained' or 'data'")
+    normaliser = (pre["normalisation"] if pre is not None and normaliser_from == "pretrained"
+                  else fit_normaliser([features[i] for i in fit_idx], config.modalities))
 
     in_dims = {m: config.features.dim for m in config.modalities}
     model = models.build(config.model, config.modalities, in_dims, len(classes), **config.model_params)
