@@ -51,6 +51,7 @@ class FakeXelaServer:
         self.raw_frames = raw_frames or []
         self.sent = 0
         self.connections = 0
+        self.scheduled_s: dict[int, float] = {}   # counter -> host time the "sensor" sampled it
         self._server = serve(self._handler, "127.0.0.1", 0, compression=None)
         self.port = self._server.socket.getsockname()[1]
         self.url = f"ws://127.0.0.1:{self.port}"
@@ -66,14 +67,18 @@ class FakeXelaServer:
             ws.send(frame)
         sent_here = 0
         period = 1.0 / self.rate_hz
+        t0 = time.monotonic() - self.sent * period   # one schedule across connections, as a sensor's
         while self.sent < len(self.messages):
             if first and self.drop_after is not None and sent_here >= self.drop_after:
                 return  # returning from the handler closes this connection mid-stream
-            ws.send(json.dumps(self.messages[self.sent]))
+            due = t0 + (self.sent + 1) * period       # sample k exists at its slot; then it is sent
+            time.sleep(max(0.0, due - time.monotonic()))
+            msg = self.messages[self.sent]
+            self.scheduled_s[int(msg["message"])] = due
+            ws.send(json.dumps(msg))
             self.sent += 1
             sent_here += 1
-            time.sleep(period)
-        time.sleep(2.0)  # the stream is over: stay a moment, then close
+        time.sleep(0.5)  # the stream is over: stay a moment, then close
 
     def __enter__(self) -> "FakeXelaServer":
         self._thread.start()

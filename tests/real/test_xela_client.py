@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from reasoning.errors import ConfigError, CurlbotError
+from robots.real.clock import ALIGNMENT_TOLERANCE_S
 from robots.real.errors import XelaError
 from robots.real.xela import TaxelChannels, XelaClient, XelaConfig, parse_xela_message
 
@@ -81,6 +82,21 @@ def test_a_recording_is_time_stamped_and_survives_a_disconnect_mid_stream():
     assert rec.normal_n[-1] == pytest.approx(3.015)
     streams = rec.streams()
     assert streams["normal"].unit == "N" and len(streams["friction"]) == len(rec)
+
+
+def test_tactile_time_stamps_match_when_the_sensor_sampled_within_5_ms():
+    msgs = xela_messages(300)
+    with FakeXelaServer(msgs, rate_hz=200.0) as server:
+        with XelaClient(_config(server.port, rate_hz=200.0)) as xela:
+            xela.start_recording()
+            deadline = time.monotonic() + 10.0
+            while xela.latest()[1] < len(msgs) and time.monotonic() < deadline:
+                time.sleep(0.02)
+            rec = xela.stop_recording()
+        truth = np.array([server.scheduled_s[int(c)] for c in rec.counter])
+    assert len(rec) >= 290 and len(rec.fits) == 1
+    assert np.abs(rec.t_host_s - truth).max() <= ALIGNMENT_TOLERANCE_S
+    assert abs(rec.fits[0].skew_ppm) < 2000                     # the fake keeps its 200 Hz
 
 
 def test_an_absent_server_is_a_clear_error_naming_the_address():
