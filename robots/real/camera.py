@@ -100,8 +100,10 @@ class Camera:
     def _check(self) -> str:
         if isinstance(self.config.source, int):
             return ("that the camera is plugged in (`v4l2-ctl --list-devices` or `ls /dev/video*`), that this "
-                    "user may read it (group 'video'), that no other program holds it, and the [camera] source")
-        return "that the URL or file pattern is right and reachable from this machine, and the [camera] source"
+                    f"user may read it (group 'video'), that no other program holds it, and the "
+                    f"[{self.config.name}_camera] source of the cell file")
+        return ("that the URL or file pattern is right and reachable from this machine, and the "
+                f"[{self.config.name}_camera] source of the cell file")
 
     def open(self) -> "Camera":
         if self._cap is not None and (self._injected or self._cap.isOpened()):

@@ -7,8 +7,8 @@ Software suite) reads the sensor over CAN/USB and broadcasts every sample to web
 
 The message format, as XELA's own ROS nodes parse it (github.com/mcsix/xela_server_ros2,
 `scripts/xela_service`, server 1.7.6; and the older xela-server-ros 1.7.0): one JSON object per
-text frame, default address ws://<server ip>:5000 (`xela_server -p PORT`, or the port in the
-suite's `xServ.ini`).
+text frame, default address ws://<server ip>:5000 (the port is set in the suite's configuration,
+`xServ.ini`).
 
 - On connection the server may send ``{"message": "Welcome", "ip": ..., "port": 5000,
   "sensors": ["XR1944", ...], ...}``: no data, ignored except for the sensor list.
@@ -70,9 +70,10 @@ __all__ = [
 ]
 
 _AXES = {"x": 0, "y": 1, "z": 2}
-_CHECK_SERVER = ("that xela_server is running on that machine (`xela_server -p PORT`, or the port in "
-                 "the XELA suite's xServ.ini), that the sensor is plugged in and its CAN/USB interface is "
-                 "up, that a firewall lets the port through, and the [xela] host/port of the cell file")
+_CHECK_SERVER = ("that xela_server is running on that machine (its port is set in the XELA suite's "
+                 "configuration, xServ.ini; 5000 by default), that the sensor is plugged in and its CAN/USB "
+                 "interface is up, that a firewall lets the port through, and the [xela] host/port of the "
+                 "cell file")
 
 
 @dataclass(frozen=True)
