@@ -6,8 +6,8 @@ Reported per swipe: wall time [s], simulated time [s], their ratio (real-time fa
 faster than real time), and the measured speed / normal force against the commanded ones.
 The camera calibration is the simulator's truth here (its cost is `curlbot bench locate`'s).
 
-Recognition: a nearest-category-centroid classifier on MFCC statistics of the sound
-(`app.benches.sensors.mfcc_stats`), trained on bulk-generator takes (`policies.bulk`, pressed
+Recognition: the `mfcc-stats-centroid` baseline (`perception.models.classical`: nearest
+category centroid on MFCC statistics of the sound), trained on bulk-generator takes (`policies.bulk`, pressed
 at the same 1 N) of the recorded surfaces, tested on the arm's recordings: the arm-made data
 should be recognised as well as fresh bulk takes are (the same signal model, other kinematics).
 """
@@ -85,7 +85,7 @@ def run(args: argparse.Namespace) -> dict:
 
 
 def _recognition(recs, names, takes: int, seed: int) -> dict:
-    from app.benches.sensors import mfcc_stats, train_test_nearest_centroid
+    from perception.models.classical import fit_classical, statistics_of
     from policies.bulk import BulkConfig, generate
 
     cfg = BulkConfig(press_n=1.0)
@@ -93,10 +93,10 @@ def _recognition(recs, names, takes: int, seed: int) -> dict:
     fresh = generate(names, 1, seed + 102, config=cfg, modalities=("sound",), progress=False)
 
     def feats(rs):
-        return [mfcc_stats(r.signals["sound"].data, r.signals["sound"].rate_hz, "paper") for r in rs]
+        return [statistics_of(r.signals["sound"].data, r.signals["sound"].rate_hz) for r in rs]
 
-    Xtr, ytr = feats(train), [r.category for r in train]
-    return {"classifier": "MFCC stats + nearest category centroid, trained on bulk takes",
-            "arm_recordings_accuracy": train_test_nearest_centroid(Xtr, ytr, feats(recs), [r.category for r in recs]),
-            "fresh_bulk_accuracy": train_test_nearest_centroid(Xtr, ytr, feats(fresh), [r.category for r in fresh]),
+    model = fit_classical("centroid", feats(train), [r.category for r in train])
+    return {"classifier": "mfcc-stats-centroid (MFCC stats + nearest category centroid), trained on bulk takes",
+            "arm_recordings_accuracy": model.accuracy(feats(recs), [r.category for r in recs]),
+            "fresh_bulk_accuracy": model.accuracy(feats(fresh), [r.category for r in fresh]),
             "categories": sorted({r.category for r in train})}

@@ -38,18 +38,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def mfcc_stats(signal: np.ndarray, rate_hz: float, framing: str) -> np.ndarray:
-    """Mean and std over frames of 24 MFCCs (nfft 1024; grown to 2048 at 44.1 kHz 25 ms frames)."""
-    from perception.features import FeatureConfig, extract
-    feats = extract(np.asarray(signal, dtype=np.float64), rate_hz,
-                    FeatureConfig(kind="mfcc", numcep=24, nfft=1024, framing=framing), dtype=torch.float64).numpy()
-    return np.concatenate([feats.mean(0), feats.std(0)])
+    """Mean and std over frames of 24 MFCCs (nfft 1024; grown to 2048 at 44.1 kHz 25 ms frames):
+    the classical baselines' vector (`perception.models.classical.statistics_of`)."""
+    from perception.features import FeatureConfig
+    from perception.models.classical import statistics_of
+    return statistics_of(signal, rate_hz, FeatureConfig(kind="mfcc", numcep=24, nfft=1024, framing=framing))
 
 
 def _centroid_predict(Z_train, cats_train, Z_test):
-    classes = np.unique(cats_train)
-    cents = np.stack([Z_train[cats_train == c].mean(0) for c in classes])
-    d = ((Z_test[:, None, :] - cents[None]) ** 2).sum(-1)
-    return classes[np.argmin(d, axis=1)]
+    # the registry's mfcc-stats-centroid on already standardised vectors
+    from perception.models.classical import fit_classical
+    return fit_classical("centroid", Z_train, list(cats_train), zscore=False).predict(Z_test)
 
 
 def lomo_nearest_centroid(features: np.ndarray, categories: list[str], materials: list[str]) -> dict:
@@ -67,9 +66,7 @@ def lomo_nearest_centroid(features: np.ndarray, categories: list[str], materials
     for m in np.unique(mats):
         test = mats == m
         train = ~test
-        mu, sd = X[train].mean(0), X[train].std(0) + 1e-12
-        Z = (X - mu) / sd
-        correct += int(np.sum(_centroid_predict(Z[train], cats[train], Z[test]) == cats[test]))
+        correct += int(round(train_test_nearest_centroid(X[train], cats[train], X[test], cats[test]) * test.sum()))
         correct_g += int(np.sum(_centroid_predict(Zg[train], cats[train], Zg[test]) == cats[test]))
     n = len(X)
     _, counts = np.unique(cats, return_counts=True)
@@ -79,10 +76,8 @@ def lomo_nearest_centroid(features: np.ndarray, categories: list[str], materials
 
 def train_test_nearest_centroid(X_train, cats_train, X_test, cats_test) -> float:
     """Accuracy of the centroid classifier trained on one set, tested on another."""
-    X_train, X_test = np.asarray(X_train, float), np.asarray(X_test, float)
-    mu, sd = X_train.mean(0), X_train.std(0) + 1e-12
-    pred = _centroid_predict((X_train - mu) / sd, np.asarray(cats_train), (X_test - mu) / sd)
-    return float(np.mean(pred == np.asarray(cats_test)))
+    from perception.models.classical import fit_classical
+    return fit_classical("centroid", X_train, list(cats_train)).accuracy(X_test, list(cats_test))
 
 
 def _timing(n: int) -> dict:

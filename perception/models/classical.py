@@ -30,7 +30,8 @@ import torch.nn as nn
 from perception.models import register
 from reasoning.errors import ConfigError
 
-__all__ = ["METHODS", "recording_statistics", "ClassicalModel", "fit_classical", "build_classical"]
+__all__ = ["METHODS", "recording_statistics", "statistics_of", "ClassicalModel", "FittedClassical", "fit_classical",
+           "build_classical"]
 
 #: registry name -> method
 METHODS = {"mfcc-stats-centroid": "centroid", "mfcc-stats-knn": "knn", "mfcc-stats-logreg": "logreg"}
@@ -70,14 +71,14 @@ class ClassicalModel(nn.Module):
     closed_form = True
 
     def __init__(self, modalities: Sequence[str], n_classes: int, method: str = "centroid", k: int = 1,
-                 l2: float = 1e-2, max_iter: int = 500):
+                 l2: float = 1e-2, max_iter: int = 500, zscore: bool = True):
         super().__init__()
         if method not in ("centroid", "knn", "logreg"):
             raise ConfigError(f"classical method {method!r}; expected 'centroid', 'knn' or 'logreg'")
         if int(k) < 1 or not float(l2) >= 0:
             raise ConfigError(f"k = {k} / l2 = {l2}; expected k >= 1 and l2 >= 0")
         self.modalities, self.n_classes, self.method = list(modalities), int(n_classes), method
-        self.k, self.l2, self.max_iter = int(k), float(l2), int(max_iter)
+        self.k, self.l2, self.max_iter, self.zscore = int(k), float(l2), int(max_iter), bool(zscore)
         for name in ("mu", "sd", "centroids", "train_z", "train_y", "weight", "bias"):
             self.register_buffer(name, torch.zeros(0, dtype=torch.float64 if name != "train_y" else torch.long))
         # a parameter so that the trainer's code that asks for the device keeps working
@@ -99,8 +100,11 @@ class ClassicalModel(nn.Module):
             self.n_classes = int(n_classes)
         if len(X) == 0:
             raise ConfigError("classical baseline: 0 fitting recordings")
-        self.mu, sd = X.mean(0), X.std(0, unbiased=False)
-        self.sd = sd + 1e-12  # a constant channel z-scores to 0
+        if self.zscore:
+            self.mu, sd = X.mean(0), X.std(0, unbiased=False)
+            self.sd = sd + 1e-12  # a constant channel z-scores to 0
+        else:  # the caller standardised already (e.g. with statistics of a larger set)
+            self.mu, self.sd = torch.zeros(X.shape[1], dtype=torch.float64), torch.ones(X.shape[1], dtype=torch.float64)
         Z = (X - self.mu) / self.sd
         C = self.n_classes
         present = torch.zeros(C, dtype=torch.bool)
@@ -168,15 +172,38 @@ class ClassicalModel(nn.Module):
         return self.scores(recording_statistics(x, self.modalities, lengths)).to(torch.float32)
 
 
-def fit_classical(method: str, X, labels: Sequence) -> tuple[ClassicalModel, list]:
-    """A fitted model on plain arrays: X (n, d) statistics, `labels` any hashable per row.
+def fit_classical(method: str, X, labels: Sequence, zscore: bool = True, **params) -> "FittedClassical":
+    """A model fitted on plain arrays: X (n, d) statistics, `labels` one hashable per row.
 
-    Returns (model, classes): `classes[model.predict(Z)]` are predicted labels.
+    `zscore` False: X is used as given (already standardised). `params`: k, l2, max_iter.
     """
     classes = sorted(set(labels), key=str)
-    y = torch.as_tensor([classes.index(l) for l in labels])
-    model = ClassicalModel([], len(classes), method=method).fit_arrays(torch.as_tensor(np.asarray(X, float)), y)
-    return model, classes
+    index = {c: i for i, c in enumerate(classes)}
+    y = torch.as_tensor([index[l] for l in labels])
+    model = ClassicalModel([], len(classes), method=method, zscore=zscore, **params)
+    return FittedClassical(model.fit_arrays(torch.as_tensor(np.asarray(X, dtype=np.float64)), y), classes)
+
+
+class FittedClassical:
+    """A `ClassicalModel` with its label names: `predict` returns labels, `accuracy` a share."""
+
+    def __init__(self, model: ClassicalModel, classes: list):
+        self.model, self.classes = model, classes
+
+    def predict(self, X) -> np.ndarray:
+        return np.asarray(self.classes, dtype=object)[self.model.predict(X)]
+
+    def accuracy(self, X, labels: Sequence) -> float:
+        return float(np.mean(self.predict(X) == np.asarray(labels, dtype=object)))
+
+
+def statistics_of(signal, rate_hz: float, features=None) -> np.ndarray:
+    """The baselines' vector of one 1-D signal: mean and std over frames of its features
+    (default: 24 MFCCs, nfft 1024, psf framing), computed in float64."""
+    from perception.features import FeatureConfig, extract
+    fc = features if features is not None else FeatureConfig(kind="mfcc", numcep=24, nfft=1024, framing="paper")
+    f = extract(np.asarray(signal, dtype=np.float64), rate_hz, fc, dtype=torch.float64)
+    return recording_statistics({"x": f}, ["x"])[0].numpy()
 
 
 def build_classical(method: str):
