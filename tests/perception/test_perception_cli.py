@@ -23,7 +23,11 @@ def test_train_classify_evaluate_from_the_command_line(tmp_path, capsys):
                  "--folds", "2", "--out-dir", str(tmp_path / "ev"), "--quiet"]) == 0
     assert (tmp_path / "ev" / "confusion.png").exists()
     metrics = json.loads((tmp_path / "ev" / "metrics.json").read_text())
-    assert 0.0 <= metrics["accuracy_mean"] <= 1.0 and len(metrics["folds"]) == 2
+    # two unknown-material folds score every recording exactly once; the accuracy is the
+    # confusion matrix's diagonal share
+    cm = metrics["confusion"]
+    assert len(metrics["folds"]) == 2 and len(cm) == 3 and sum(map(sum, cm)) == 24
+    assert abs(metrics["accuracy_mean"] - sum(cm[i][i] for i in range(3)) / 24) < 1e-12
     # a missing file is a clear error, exit code 2
     assert main(["classify", str(tmp_path / "none.wav"), "--checkpoint", str(ck)]) == 2
     assert "none.wav" in capsys.readouterr().err

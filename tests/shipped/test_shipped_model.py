@@ -42,13 +42,26 @@ def unseen_probabilities(clf, unseen_recordings):
     return clf.predict_proba(unseen_recordings)
 
 
-def test_shipped_checkpoint_is_small_and_documented():
+def test_shipped_checkpoint_is_small_and_documented(clf):
     assert DEFAULT_CHECKPOINT.exists()
     assert DEFAULT_CHECKPOINT.stat().st_size <= 20e6  # issue 9: at most 20 MB in git
     meta = shipped_metadata()
     assert meta["checkpoint"] == DEFAULT_CHECKPOINT.name
     assert any("curlbot train" in line and "--config shipped" in line for line in meta["made_by"])
-    assert 0.0 <= meta["measured"]["shipped"]["unseen_bulk"]["accuracy"] <= 1.0
+    # The documented figures were measured on THIS checkpoint: a retrain shipped without rerunning
+    # `curlbot bench shipped-model --write-json` fails here.
+    measured = meta["measured"]["shipped"]
+    assert measured["temperature"] == pytest.approx(clf.temperature, rel=1e-9)
+    kept = ("epochs_run", "best_epoch", "n_fit", "n_val")
+    assert {k: measured["checkpoint_info"][k] for k in kept} == {k: clf.info[k] for k in kept}
+    # ...and hold together: a count of correct recordings out of n, the mean of the equal-sized
+    # categories' scores (3 materials x the same takes each), chance 1/8.
+    bulk = measured["unseen_bulk"]
+    assert bulk["n"] % len(clf.classes) == 0 and set(bulk["per_category"]) == set(clf.classes)
+    correct = bulk["accuracy"] * bulk["n"]
+    assert correct == pytest.approx(round(correct), abs=1e-6)
+    assert bulk["accuracy"] == pytest.approx(np.mean(list(bulk["per_category"].values())), abs=1e-12)
+    assert bulk["chance"] == pytest.approx(1 / len(clf.classes))
 
 
 def test_loads_with_the_eight_categories_and_the_xela_modalities(clf):

@@ -26,7 +26,16 @@ def test_tiny_setting_prints_every_table_with_every_cell(tiny_result):
         assert tab["methods"] == grid.tables[t]["methods"]
         assert len(tab["modsets"]) == len(grid.tables[t]["modalities"])
         for meth in tab["methods"]:
-            assert all(0.0 <= tab["acc"][meth][ms] <= 100.0 for ms in tab["modsets"])
+            for ms in tab["modsets"]:
+                # a cell's figure [%] is a count: correct test recordings out of 18 per seed
+                correct = tab["acc"][meth][ms] / 100.0 * 18 * grid.repeats
+                assert abs(correct - round(correct)) < 0.01 and 0 <= round(correct) <= 18 * grid.repeats, \
+                    (t, meth, ms, tab["acc"][meth][ms])
+                # and MTCNN's is the diagonal of the confusion matrix the bench prints for it
+                cm = res["confusion"].get("mtcnn_" + ms.replace("+", ""), {}).get("confusion")
+                if meth == "mtcnn" and cm is not None:
+                    diagonal = sum(cm[i][i] for i in range(len(cm)))
+                    assert tab["acc"][meth][ms] == pytest.approx(round(100.0 * diagonal / sum(map(sum, cm)), 2))
     assert res["tables"]["table4"]["modsets"][-1] == "S+A+F+N" and "A+F+N" in res["tables"]["table5"]["modsets"]
     # every test recording is scored once per cell: 3 categories x 3 materials x 2 takes
     assert res["settings"]["test_recordings"] == 18 and res["settings"]["categories"] == 3
