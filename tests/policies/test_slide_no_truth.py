@@ -88,7 +88,8 @@ def test_slide_task_decides_only_from_the_camera_and_the_robots_own_release(monk
 
 def test_pipeline_decides_the_same_whatever_truth_the_report_is_given(monkeypatch):
     """The main job with a surface whose true mu and category are wrong: the simulator (patch,
-    swipe signals, lane) is handed the real surface, the pipeline and its report the wrong one.
+    swipe signals, lane) is handed the real surface, the pipeline and its report the wrong one;
+    the recordings' labels are wrong too, and the shot's simulator state is falsified.
     Swipes, probabilities, belief, plan and the camera's outcome must not change."""
     import policies.cell
     import policies.record
@@ -103,8 +104,16 @@ def test_pipeline_decides_the_same_whatever_truth_the_report_is_given(monkeypatc
     def to_real(fn):
         return lambda *a, **k: fn(*[real if x is fake else x for x in a], **k)
 
+    record_swipe = to_real(policies.record.record_swipe)
+
+    def swipe_then_mislabel(*a, **k):
+        """The real surface's signals, but the recording's labels (truth too) say otherwise."""
+        rec, rep = record_swipe(*a, **k)
+        return dataclasses.replace(rec, surface="spy", category=fake.category,
+                                   extra={**rec.extra, "material": "spy"}), rep
+
     monkeypatch.setattr(policies.cell, "apply_surface", to_real(policies.cell.apply_surface))
-    monkeypatch.setattr(policies.record, "record_swipe", to_real(policies.record.record_swipe))
+    monkeypatch.setattr(policies.record, "record_swipe", swipe_then_mislabel)
     calls: list = []
     _spy_executor(monkeypatch, calls, real.mu_kinetic)
     spied = run_pipeline(PipelineConfig(surface=fake, **cfg))
