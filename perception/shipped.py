@@ -20,6 +20,7 @@ from typing import Sequence
 import torch
 
 from perception.features import FeatureConfig
+from perception.provenance import SignalModelError, check_signal_model
 from perception.training import CheckpointError, Classifier, load_config
 
 __all__ = [
@@ -30,6 +31,7 @@ __all__ = [
     "DEFAULT_CHECKPOINT",
     "DEFAULT_METADATA",
     "ShippedModelError",
+    "ShippedSignalModelError",
     "shipped_features",
     "shipped_metadata",
     "load_default_classifier",
@@ -60,6 +62,10 @@ class ShippedModelError(CheckpointError):
     """The shipped classifier is missing, or it does not match what was asked of it."""
 
 
+class ShippedSignalModelError(ShippedModelError, SignalModelError):
+    """The shipped classifier was trained on another signal model than the caller's simulator."""
+
+
 def shipped_features() -> FeatureConfig:
     """The feature settings of the shipped config (what the checkpoint must carry)."""
     return load_config(SHIPPED_CONFIG).features
@@ -76,13 +82,19 @@ def shipped_metadata(path: str | os.PathLike | None = None) -> dict:
 
 def load_default_classifier(path: str | os.PathLike | None = None, *, classes: Sequence[str] | None = None,
                             modalities: Sequence[str] | None = None, features: FeatureConfig | dict | None = None,
-                            rates_hz: dict[str, float] | None = None, threads: int | None = 1) -> Classifier:
+                            rates_hz: dict[str, float] | None = None, threads: int | None = 1,
+                            signal_model: str | int | None = None) -> Classifier:
     """The shipped material classifier, checked before use.
 
     path: checkpoint (default `DEFAULT_CHECKPOINT`). classes / modalities / features / rates_hz:
     what the caller needs (default: the eight categories, sound + friction + normal, the shipped
     config's features, the simulated tool's rates [Hz]); any difference from the checkpoint is a
     `ShippedModelError` naming the field, the checkpoint's value and the requested one.
+
+    signal_model: the simulator's signal model version the caller runs (the caller passes
+    `robots.sim.sensors.SIGNAL_MODEL_VERSION`; perception/ does not import robots/); a checkpoint
+    trained on another one (a checkpoint without provenance counts as "1") is a
+    `ShippedSignalModelError`. None: no check (e.g. real recordings).
 
     threads: torch's intra-op threads for inference (a process-wide setting; None leaves it
     alone). The network is small, so one thread is fastest: on the loaded 2-core machine, 32
@@ -109,6 +121,10 @@ def load_default_classifier(path: str | os.PathLike | None = None, *, classes: S
     except CheckpointError as exc:
         raise ShippedModelError(f"shipped classifier refused: {exc}. Ask for what it was trained on, or retrain "
                                 f"with: {_RECIPE}") from None
+    try:
+        check_signal_model(clf.provenance, signal_model, str(p), retrain_hint=f"retrain it with: {_RECIPE}")
+    except SignalModelError as exc:
+        raise ShippedSignalModelError(str(exc)) from None
     if threads is not None:
         if int(threads) < 1:
             raise ShippedModelError(f"threads={threads}; expected >= 1 or None")

@@ -1,59 +1,123 @@
 """`curlbot evaluate`: cross-validation (unknown-material k-fold, leave-one-material-out or
-known-material random splits) with metrics as JSON and a confusion-matrix PNG; or, with
-`--checkpoint`, a trained model scored on a dataset."""
+known-material splits) with metrics as JSON and a confusion-matrix PNG, the classical baselines
+scored on the same splits beside the network; or, with `--checkpoint`, a trained model scored on
+a dataset, refusing (or, with `--mark-overlap`, marking) recordings of materials the checkpoint
+was trained or validated on."""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from pathlib import Path
 
 from app.commands.train import add_config_arguments, config_from_args
 
+BASELINES = ("mfcc-stats-centroid", "mfcc-stats-knn", "mfcc-stats-logreg")
 
-def _evaluate(args: argparse.Namespace) -> int:
+
+def _score_checkpoint(args: argparse.Namespace) -> tuple[dict, list[str]]:
     import numpy as np
 
     from app.commands.dataset import load_recordings
-    from perception.evaluation import (classification_metrics, cross_validate, known_material_splits,
-                                       leave_one_material_out, plot_confusion, unknown_material_folds)
+    from perception.evaluation import classification_metrics
     from perception.probability import expected_calibration_error
+    from perception.provenance import check_signal_model, overlap, refuse_overlap
     from perception.training import Classifier, labels_of
+
+    clf = Classifier.load(args.checkpoint)
+    prov = clf.provenance
+    check_signal_model(prov, args.expect_signal_model, args.checkpoint,
+                       retrain_hint=f"retrain it (curlbot train --out {args.checkpoint}) on recordings of signal model "
+                                    f"{args.expect_signal_model}")
+    ds = load_recordings(args.data, clf.modalities)
+    recs = ds.recordings
+    if not args.mark_overlap:
+        refuse_overlap(prov, recs, args.checkpoint)
+    probs = clf.predict_proba(recs)
+    labels = labels_of(recs, clf.config.label)
+    met = {h["name"] for h in overlap(prov, recs)}
+    seen = [r.material in met or r.surface in met for r in recs]
+
+    def score(idx):
+        keep = [i for i in idx if labels[i] in clf.classes]
+        if not keep:
+            return None
+        y = np.array([clf.classes.index(labels[i]) for i in keep])
+        m = classification_metrics(y, probs[keep].argmax(1), clf.classes)
+        m["ece"] = expected_calibration_error(probs[keep], y)
+        return m
+
+    everything = list(range(len(recs)))
+    result = score(everything) or {"accuracy": float("nan"), "confusion": [[0] * len(clf.classes)] * len(clf.classes)}
+    result["unknown_label_recordings"] = sum(l not in clf.classes for l in labels)
+    result["signal_model"] = prov.get("signal_model")
+    if any(seen):
+        never = score([i for i in everything if not seen[i]])
+        met_ = score([i for i in everything if seen[i]])
+        result["overlap"] = {"recordings_of_trained_materials": int(sum(seen)),
+                             "materials": sorted(met),
+                             "accuracy_never_seen": None if never is None else never["accuracy"],
+                             "accuracy_trained_materials": None if met_ is None else met_["accuracy"]}
+    return result, clf.classes
+
+
+def _cross_validate(args: argparse.Namespace) -> tuple[dict, list[str]]:
+    from app.commands.dataset import load_recordings
+    from perception.evaluation import (cross_validate, known_material_splits, known_material_take_split,
+                                       leave_one_material_out, unknown_material_folds)
+
+    cfg = config_from_args(args)
+    if args.label:
+        cfg = dataclasses.replace(cfg, label=args.label)
+    notes = []
+    if args.protocol == "known" and cfg.val_split == "material":
+        # every material is in training and test: validation is a share of the training takes
+        cfg = dataclasses.replace(cfg, val_split="random")
+        notes.append("known-material protocol: validation = a random share of the training recordings")
+    ds = load_recordings(args.data, cfg.modalities)
+    recs = ds.recordings
+    if args.protocol == "unknown":
+        splits = unknown_material_folds(recs, args.folds, seed=args.split_seed)
+    elif args.protocol == "lomo":
+        splits = leave_one_material_out(recs)
+    elif args.test_takes:
+        splits = [known_material_take_split(recs, args.test_takes)]
+    else:
+        splits = known_material_splits(recs, 1.0 / args.folds, seed=args.split_seed, repeats=args.repeats,
+                                       label=cfg.label)
+    seeds = list(range(args.seeds))
+    result = cross_validate(recs, cfg, splits, seeds=seeds, progress=not args.quiet, refit=args.refit)
+    result.pop("test_probabilities", None)
+    result["protocol"], result["label"], result["model"] = args.protocol, cfg.label, cfg.model
+    if notes:
+        result["notes"] = notes
+    if not args.no_baselines and cfg.model not in BASELINES:
+        from perception.training import compute_features
+        feats = compute_features(recs, cfg.modalities, cfg.features)
+        result["baselines"] = {}
+        for name in BASELINES:
+            b = cross_validate(recs, dataclasses.replace(cfg, model=name, model_params={}), splits, seeds=[0],
+                               features=feats, progress=False)
+            result["baselines"][name] = b["accuracy_mean"]
+        best = max(result["baselines"], key=result["baselines"].get)
+        result["best_baseline"] = best
+        result["network_minus_best_baseline"] = result["accuracy_mean"] - result["baselines"][best]
+    return result, result["classes"]
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from perception.evaluation import plot_confusion
 
     out_dir = Path(args.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    if args.checkpoint:
-        clf = Classifier.load(args.checkpoint)
-        ds = load_recordings(args.data, clf.modalities)
-        probs = clf.predict_proba(ds.recordings)
-        labels = labels_of(ds.recordings, clf.config.label)
-        keep = [i for i, l in enumerate(labels) if l in clf.classes]
-        y = np.array([clf.classes.index(labels[i]) for i in keep])
-        result = classification_metrics(y, probs[keep].argmax(1), clf.classes)
-        result["ece"] = expected_calibration_error(probs[keep], y)
-        result["unknown_label_recordings"] = len(labels) - len(keep)
-        classes = clf.classes
-    else:
-        cfg = config_from_args(args)
-        ds = load_recordings(args.data, cfg.modalities)
-        recs = ds.recordings
-        if args.protocol == "unknown":
-            splits = unknown_material_folds(recs, args.folds, seed=args.split_seed)
-        elif args.protocol == "lomo":
-            splits = leave_one_material_out(recs)
-        else:
-            splits = known_material_splits(recs, 1.0 / args.folds, seed=args.split_seed, repeats=args.repeats,
-                                           label=cfg.label)
-        result = cross_validate(recs, cfg, splits, seeds=list(range(args.seeds)), progress=not args.quiet,
-                                refit=args.refit)
-        result["protocol"] = args.protocol
-        classes = result["classes"]
+    result, classes = _score_checkpoint(args) if args.checkpoint else _cross_validate(args)
     png = plot_confusion(result["confusion"], classes, out_dir / "confusion.png", f"{args.data}")
     result["confusion_png"] = str(png)
     (out_dir / "metrics.json").write_text(json.dumps(result, indent=2))
-    print(json.dumps(result if args.json else {k: result[k] for k in result if k in
-                     ("accuracy", "accuracy_mean", "accuracy_std", "ensemble_accuracy", "ece", "confusion_png")},
-                     indent=2))
+    short = ("accuracy", "accuracy_mean", "accuracy_std", "ensemble_accuracy", "ece", "baselines", "best_baseline",
+             "network_minus_best_baseline", "overlap", "signal_model", "notes", "confusion_png")
+    print(json.dumps(result if args.json else {k: result[k] for k in result if k in short}, indent=2))
     return 0
 
 
@@ -62,13 +126,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                                    description=__doc__)
     add_config_arguments(parser)
     parser.add_argument("--checkpoint", help="score this trained model on --data instead of cross-validating")
+    parser.add_argument("--mark-overlap", action="store_true",
+                        help="--checkpoint: score recordings of materials the checkpoint was trained/validated on "
+                             "(reported apart) instead of refusing them")
+    parser.add_argument("--expect-signal-model", metavar="VERSION",
+                        help="--checkpoint: refuse a checkpoint trained on another simulator signal model")
     parser.add_argument("--protocol", choices=["unknown", "lomo", "known"], default="unknown",
-                        help="unknown-material k-fold (paper), leave-one-material-out, or known-material random")
+                        help="unknown-material k-fold (paper), leave-one-material-out, or known-material")
+    parser.add_argument("--label", choices=["category", "material", "surface"],
+                        help="override the config's label (e.g. surface: one class per texture)")
+    parser.add_argument("--test-takes", type=int, nargs="+", metavar="K",
+                        help="known: test on these take numbers (LMT108: 9 10), train on the others")
     parser.add_argument("--folds", type=int, default=5, help="k of the k-fold (default: %(default)s)")
     parser.add_argument("--split-seed", type=int, default=0, help="seed of the material partition")
-    parser.add_argument("--repeats", type=int, default=1, help="known-material: random splits")
+    parser.add_argument("--repeats", type=int, default=1, help="known: random splits")
     parser.add_argument("--seeds", type=int, default=1, help="training repeats with seeds 0..N-1")
     parser.add_argument("--refit", action="store_true", help="retrain on all training data for the early-stopped epochs")
+    parser.add_argument("--no-baselines", action="store_true", help="skip the classical baselines")
     parser.add_argument("--out-dir", default="evaluation", help="metrics.json and confusion.png go here")
     parser.add_argument("--json", action="store_true", help="print all metrics")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
