@@ -52,6 +52,7 @@ class FakeUR:
     payload_kg: float = 0.0
     digital_out: dict = field(default_factory=dict)   # standard digital outputs written (pin -> level)
     digital_in: dict = field(default_factory=dict)    # standard digital inputs read (pin -> level)
+    controller_clock: object = None    # callable -> getTimestamp [s since boot]; None: period * 2 ms
 
     def __post_init__(self):
         self.q = np.asarray(self.q, dtype=float)
@@ -179,6 +180,11 @@ class FakeReceive:
 
     def getActualTCPSpeed(self):
         return list(self.arm.velocity_ub)
+
+    def getTimestamp(self):
+        if self.arm.controller_clock is not None:
+            return float(self.arm.controller_clock())
+        return self.arm.period * 0.002
 
     def getTargetSpeedFraction(self):
         return self.arm.speed_slider
