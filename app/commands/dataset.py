@@ -1,4 +1,8 @@
-"""`curlbot dataset import|inspect`: bring recordings into the HDF5 dataset format and look at one."""
+"""`curlbot dataset import|inspect`: bring recordings into the HDF5 dataset format and look at one.
+
+CSV at any rates: `curlbot dataset import csv FOLDER --out set.h5` with one file per modality per
+recording, `wood__oak__1.accel.csv` (time,accel at 2.2 kHz) and `wood__oak__1.pressure.csv`
+(time,pressure at 100 Hz); without a time column give `--rate pressure=100`."""
 
 from __future__ import annotations
 
@@ -45,10 +49,7 @@ def _import(args: argparse.Namespace) -> int:
     elif args.kind == "lmt108":
         recs = import_lmt108(args.source)
     else:
-        rates = _parse_rates(args.rate)
-        if not rates:
-            raise ConfigError("CSV import needs --rate MODALITY=HZ for each column to import")
-        recs = import_csv(args.source, rates, labels=labels)
+        recs = import_csv(args.source, _parse_rates(args.rate), labels=labels, layout=args.layout)
     (append_recordings if args.append else write_dataset)(args.out, recs)
     print(f"{'appended' if args.append else 'wrote'} {len(recs)} recordings to {args.out}")
     return 0
@@ -72,7 +73,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     imp.add_argument("--append", action="store_true", help="append to an existing dataset")
     imp.add_argument("--labels", help="JSON mapping file stem -> category (or {surface, category, material})")
     imp.add_argument("--modality", default="sound", help="modality of WAV files (default: %(default)s)")
-    imp.add_argument("--rate", action="append", help="CSV: MODALITY=HZ per column to import")
+    imp.add_argument("--rate", action="append",
+                     help="CSV: MODALITY=HZ, the rate of a modality whose file has no time column (repeatable)")
+    imp.add_argument("--layout", choices=["auto", "wide", "per-modality", "long"], default="auto",
+                     help="CSV: one file per recording (wide), <name>.<modality>.csv per modality, or one long "
+                          "table recording,modality,time,value (default: told from the files)")
     imp.set_defaults(func=_import)
     ins = sub.add_parser("inspect", help="validate a dataset and print counts per category and material")
     ins.add_argument("path", help="HDF5 dataset or WAV folder")
