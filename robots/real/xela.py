@@ -377,6 +377,7 @@ class XelaClient:
         if self._thread is not None:
             return self
         self._stop.clear()
+        self._failure = None
         self._ws = self._attempts(self.config.connect_attempts)
         self._thread = threading.Thread(target=self._run, name=f"xela {self.address}", daemon=True)
         self._thread.start()
