@@ -1,30 +1,67 @@
 """The main job end to end on the simulated UR5: camera -> grasp -> swipe -> shipped MTCNN ->
 friction mixture -> release -> arm shot -> stops measured by the lane camera.
 
-Every shot type on three surfaces of different categories (the paper's PVC board and
-particleboard, and a metal), seeded: each succeeds, and the same seed gives the same outcome.
+What the decision promises is a predicted 5-95 % interval of the stop that matters (a's for a
+slide, b's otherwise): every shot type is checked against it on surfaces AT their class's mean
+friction (pvc_board 0.35 = the polymers mean, particleboard 0.42 vs wood 0.40, copper_sheet
+0.26 vs metals 0.25) and on surfaces about one prior spread AWAY from it (acrylic_sheet 0.30 vs
+polymers 0.35, pine_board 0.46 vs wood 0.40), where "the right class" no longer means "the right
+friction" and a miss is allowed but a stop outside the promised interval is not. At the class
+mean with the right class every shot must also succeed (the regression of the whole chain).
+The same seed gives the same outcome.
 """
 
 import pytest
 
 from policies.pipeline import PipelineConfig, run_pipeline
+from reasoning.properties import default_table
+from robots.sim.surfaces import get_surface
 
-SURFACES = ["pvc_board", "particleboard", "copper_sheet"]
+#: catalog surfaces within 0.4 prior spreads of their class mean friction
+AT_MEAN = ["pvc_board", "particleboard", "copper_sheet"]
+#: catalog surfaces about one prior spread below / above their class mean friction
+AWAY = ["acrylic_sheet", "pine_board"]
 
 
-@pytest.mark.parametrize("surface", SURFACES)
+def _z(surface: str) -> float:
+    """How far the surface's true friction is from its class mean, in prior spreads (test premise only)."""
+    s = get_surface(surface)
+    c = default_table().get(s.category)
+    return (s.mu_kinetic - c.mu_mean) / c.mu_spread
+
+
+def test_the_surfaces_sit_where_the_tests_say():
+    assert all(abs(_z(s)) <= 0.4 for s in AT_MEAN)
+    assert _z("acrylic_sheet") <= -0.9 and _z("pine_board") >= 0.9
+
+
+@pytest.fixture(scope="module")
+def classifier():
+    from perception.shipped import load_default_classifier
+    return load_default_classifier()
+
+
+@pytest.mark.parametrize("surface", AT_MEAN + AWAY)
 @pytest.mark.parametrize("shot", ["slide", "raise", "takeout"])
-def test_each_shot_succeeds_end_to_end(shot, surface):
-    report = run_pipeline(PipelineConfig(shot=shot, surface=surface, seed=1))
-    assert report.success, report.as_dict()
-    assert report.perception["predicted"] == report.surface["category"]
+def test_each_shot_stops_inside_the_interval_its_decision_predicted(shot, surface, classifier):
+    report = run_pipeline(PipelineConfig(shot=shot, surface=surface, seed=1, classifier=classifier))
+    lo, hi = report.plan["interval_m"]
+    stop = report.outcome["stop_a_m"] if shot == "slide" else report.outcome["stop_b_m"]
+    assert lo < hi
+    assert lo <= stop <= hi, (f"{surface} {shot}: the camera measured the stop at {stop:.4f} m, outside the "
+                              f"predicted [{lo:.4f}, {hi:.4f}] m", report.as_dict())
+    if shot == "slide":       # the promise is about the target: the interval brackets it
+        assert lo <= report.plan["target_m"] <= hi
     # the camera's measurement of the stops agrees with the simulator's state
     assert report.truth["camera_error_mm"] < 3.0
     assert report.outcome["success"] == report.truth["success"]
-    if shot == "slide":
-        assert abs(report.outcome["error_m"]) <= 0.01
     assert set(report.timings_s) >= {"cell", "locate+grasp", "swipe", "classify", "put back",
                                      "physics", "shot", "measure"}
+    if surface in AT_MEAN:    # right class and mean friction = true friction: every shot hits
+        assert report.perception["predicted"] == report.surface["category"], report.perception
+        assert report.success, report.as_dict()
+        if shot == "slide":
+            assert abs(report.outcome["error_m"]) <= 0.01
 
 
 def test_same_seed_same_outcome_bit_for_bit():
