@@ -81,6 +81,13 @@ class FrictionBelief:
     def median(self) -> float:
         return float(self.quantile(0.5))
 
+    def interval(self, level: float = 0.9) -> tuple[float, float]:
+        """The central `level` interval of mu [-] (e.g. 0.9: the 5 % and 95 % quantiles)."""
+        if not 0.0 < level < 1.0:
+            raise ConfigError(f"interval level {level}; expected 0 < level < 1")
+        lo, hi = self.quantile([(1.0 - level) / 2.0, (1.0 + level) / 2.0])
+        return float(lo), float(hi)
+
     def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """n friction samples (inverse CDF, linear between grid points)."""
         return self.quantile(rng.uniform(0.0, 1.0, size=n))
