@@ -30,7 +30,10 @@ Named surfaces set the parameters that make them what they are (friction, stiffn
 texture pitch, first mode); the rest (overtone ratios, damping, modal gains, ...) are drawn from
 their category's prior with a seed derived from the name, so the catalog is fixed and
 reproducible. `draw_unseen(category, n, seed)` draws wholly new materials from a category's
-prior: the unknown-material protocol needs materials never trained on.
+prior: the unknown-material protocol needs materials never trained on. `draw_out_of_catalog(n,
+seed)` draws materials outside EVERY category's prior (issue 15: PTFE-slippery, rubber-grippy,
+abrasive, and a soft-mounted ringing skin no category has; `OUT_OF_CATALOG_KINDS`), labelled
+`OUT_OF_CATALOG`: the test set of the out-of-catalog detection.
 """
 
 from __future__ import annotations
@@ -60,6 +63,9 @@ __all__ = [
     "surface_names",
     "surfaces_of",
     "draw_unseen",
+    "OUT_OF_CATALOG",
+    "OUT_OF_CATALOG_KINDS",
+    "draw_out_of_catalog",
     "PadFrictionPrior",
     "PAD_FRICTION_PRIORS",
 ]
@@ -287,11 +293,13 @@ def _name_rng(name: str) -> np.random.Generator:
     return np.random.default_rng(zlib.crc32(name.encode()))
 
 
-def _draw(category: str, name: str, rng: np.random.Generator, source: str, **fixed) -> Surface:
-    """A surface of `category` with `fixed` parameters set and the rest drawn from the prior."""
-    if category not in CATEGORY_PRIORS:
+def _draw(category: str, name: str, rng: np.random.Generator, source: str,
+          prior: CategoryPrior | None = None, pad_prior: PadFrictionPrior | None = None, **fixed) -> Surface:
+    """A surface of `category` with `fixed` parameters set and the rest drawn from the prior
+    (`prior` / `pad_prior` given: an out-of-catalog kind's, `draw_out_of_catalog`)."""
+    if prior is None and category not in CATEGORY_PRIORS:
         raise UnknownNameError("surface category", category, CATEGORIES)
-    p = CATEGORY_PRIORS[category]
+    p = prior or CATEGORY_PRIORS[category]
     # Draw everything first (fixed count of draws), so a fixed parameter never shifts the others.
     d = dict(
         mu_kinetic=float(p.mu_kinetic.draw(rng)),
@@ -342,7 +350,7 @@ def _draw(category: str, name: str, rng: np.random.Generator, source: str, **fix
     pad_rng = np.random.default_rng(zlib.crc32(f"pad/{category}/{name}/{source}".encode()))
     return Surface(
         name=name, category=category,
-        pad_mu_ratio=PAD_FRICTION_PRIORS[category].draw(pad_rng),
+        pad_mu_ratio=(pad_prior or PAD_FRICTION_PRIORS[category]).draw(pad_rng),
         periodic=tuple((float(w), float(a)) for w, a in periodic),
         modal_freqs_hz=tuple(float(x) for x in f1 * ratios),
         damping_ratios=damping,
@@ -550,3 +558,63 @@ def draw_unseen(category: str, n: int, seed: int) -> list[Surface]:
         raise ConfigError(f"n={n}; expected a non-negative number of materials")
     rng = np.random.default_rng([int(seed), CATEGORIES.index(category)])
     return [_draw(category, f"unseen_{category}_{seed}_{i}", rng, f"drawn(seed={seed})") for i in range(n)]
+
+
+# ------------------------------------------------------------------ out of the catalog (issue 15)
+#: The category label of a material outside every category's prior.
+OUT_OF_CATALOG = "out_of_catalog"
+
+#: Kinds of material no category's prior holds (a test set the classifier never saw in kind),
+#: each (prior, pad/block friction prior, what it stands for). Block mu outside every category's
+#: range (0.15-0.65) for the first three; the fourth keeps an in-range mu but combines a soft
+#: mounting with a metal's ringing and a glass's finish, which no category has. Sources as in
+#: the module doc: PTFE / UHMW-PE on a hard polymer 0.04-0.12 (Marks' Sec. 3.2, Engineering
+#: ToolBox); soft silicone/rubber and grip tape 0.7-1.0 on a hard polymer (same tables: rubber
+#: on solids 0.6-1.0+); the pad/block ratio of a low-adhesion (PTFE) or an already grippy
+#: counterface is our assumption (median 1.5 and 1.1), sigma_log 0.2 as for every category.
+OUT_OF_CATALOG_KINDS: dict[str, tuple[CategoryPrior, PadFrictionPrior, str]] = {
+    "slippery": (CategoryPrior(
+        _r(0.05, 0.13, "-"), _r(0.02, 0.08, "-"), _r(0.0, 0.05, "s/m"), _r(0.0, 0.2, "-"),
+        _r(1e5, 8e5, "N/m", True), _r(0.05e-6, 2e-6, "m", True), _r(20e-6, 150e-6, "m", True),
+        0.2, _r(1e-3, 4e-3, "m", True), _r(0.2, 0.8, "-"),
+        _r(500, 1500, "Hz", True), _r(0.01, 0.05, "-", True), _r(0.5, 1.1, "-"), _r(0.40, 0.70, "-")),
+        PadFrictionPrior(1.5), "PTFE, UHMW-PE, waxed or lubricated boards"),
+    "grippy": (CategoryPrior(
+        _r(0.70, 0.95, "-"), _r(0.05, 0.25, "-"), _r(0.0, 0.15, "s/m"), _r(0.2, 0.8, "-"),
+        _r(1e3, 2e4, "N/m", True), _r(2e-6, 40e-6, "m", True), _r(100e-6, 800e-6, "m", True),
+        0.3, _r(1e-3, 5e-3, "m", True), _r(0.2, 0.8, "-"),
+        _r(90, 250, "Hz", True), _r(0.08, 0.25, "-", True), _r(0.2, 0.6, "-"), _r(0.10, 0.35, "-")),
+        PadFrictionPrior(1.1), "soft silicone and natural-rubber mats"),
+    "abrasive": (CategoryPrior(
+        _r(0.66, 0.90, "-"), _r(0.05, 0.20, "-"), _r(-0.03, 0.03, "s/m"), _r(0.1, 0.6, "-"),
+        _r(5e5, 1e6, "N/m", True), _r(80e-6, 300e-6, "m", True), _r(100e-6, 500e-6, "m", True),
+        0.1, _r(0.5e-3, 2e-3, "m", True), _r(0.2, 0.6, "-"),
+        _r(600, 1500, "Hz", True), _r(0.008, 0.03, "-", True), _r(0.8, 1.5, "-"), _r(0.50, 0.75, "-")),
+        PadFrictionPrior(1.2), "sandpaper and grip tape on a rigid board"),
+    "odd_combination": (CategoryPrior(
+        _r(0.15, 0.65, "-"), _r(0.05, 0.20, "-"), _r(-0.03, 0.03, "s/m"), _r(0.0, 0.5, "-"),
+        _r(1e3, 5e3, "N/m", True), _r(0.02e-6, 0.3e-6, "m", True), _r(20e-6, 60e-6, "m", True),
+        0.2, _r(1e-3, 4e-3, "m", True), _r(0.2, 0.8, "-"),
+        _r(1800, 3000, "Hz", True), _r(0.0003, 0.0015, "-", True), _r(1.0, 1.8, "-"), _r(0.15, 0.40, "-")),
+        PadFrictionPrior(1.8), "a mirror-smooth ringing skin on a soft mounting (metal foil on foam)"),
+}
+
+
+def draw_out_of_catalog(n: int, seed: int, kinds: tuple[str, ...] | None = None) -> list[Surface]:
+    """`n` materials outside every category's prior (`OUT_OF_CATALOG_KINDS`, round robin over
+    `kinds`, default all), category `OUT_OF_CATALOG`, reproducibly from `seed`."""
+    kinds = tuple(OUT_OF_CATALOG_KINDS) if kinds is None else tuple(kinds)
+    unknown = [k for k in kinds if k not in OUT_OF_CATALOG_KINDS]
+    if unknown or not kinds:
+        raise UnknownNameError("out-of-catalog kind", unknown[0] if unknown else "(none)", list(OUT_OF_CATALOG_KINDS))
+    if n < 0:
+        raise ConfigError(f"n={n}; expected a non-negative number of materials")
+    rng = np.random.default_rng([int(seed), 0x00C])
+    out = []
+    for i in range(n):
+        kind = kinds[i % len(kinds)]
+        prior, pad, what = OUT_OF_CATALOG_KINDS[kind]
+        s = _draw(OUT_OF_CATALOG, f"ooc_{kind}_{seed}_{i}", rng, f"out_of_catalog(seed={seed})",
+                  prior=prior, pad_prior=pad, note=f"{kind}: {what}")
+        out.append(s)
+    return out
