@@ -329,7 +329,8 @@ def import_csv(folder: str | Path, rates_hz: Mapping[str, float] | None = None,
     if not files:
         raise ImportError_(f"{folder}: no CSV files match {pattern!r}")
     if layout == "auto":
-        header, _ = _read_table(files[0])
+        with open(files[0], newline="") as fh:
+            header = [h.strip() for h in next(csv.reader(fh), [])]
         if {"recording", "modality", "value"} <= set(header):
             layout = "long"
         elif all(len(p.name.split(".")) >= 3 for p in files):

@@ -1,0 +1,76 @@
+"""`curlbot bench lmt-sound --tiny` (the CI setting) and `evaluate --protocol known` on an
+LMT108-named folder of synthetic WAVs (the real data is never in the repository)."""
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+from scipy.io import wavfile
+
+from app.cli import main
+
+RATE = 8000
+
+
+@pytest.fixture(scope="module")
+def lmt_folder(tmp_path_factory):
+    """3 groups x 2 materials (one with a second patch, `Version2`) x 10 takes, a tone band per group."""
+    folder = tmp_path_factory.mktemp("lmt")
+    rng = np.random.default_rng(0)
+    t = np.arange(int(0.5 * RATE)) / RATE
+    for gi, group in enumerate(("G1", "G4", "G9")):
+        g = "ABC"[gi]
+        for mi, tex in enumerate((f"Alpha{g}", f"Beta{g}", f"Beta{g}Version2")):
+            for k in range(1, 11):
+                f0 = 500 + 1100 * gi + 300 * mi
+                x = sum(np.sin(2 * np.pi * (f0 + 30 * j) * t + rng.uniform(0, 6.3)) for j in range(3)) / 3
+                x = x + 0.2 * rng.standard_normal(len(t))
+                wavfile.write(folder / f"{group}{tex}_Sound_Movement_train{k}.wav", RATE,
+                              (x / np.abs(x).max() * 20000).astype(np.int16))
+    return folder
+
+
+def _bench_args(folder, results, **kw):
+    from app.benches import lmt_sound
+    parser = argparse.ArgumentParser()
+    lmt_sound.add_arguments(parser)
+    args = parser.parse_args(["--data", str(folder), "--results", str(results), "--tiny"])
+    for k, v in kw.items():
+        setattr(args, k, v)
+    return args
+
+
+def test_tiny_bench_scores_network_and_every_baseline_on_each_protocol_and_resumes(lmt_folder, tmp_path):
+    from app.benches import lmt_sound
+    out = lmt_sound.run(_bench_args(lmt_folder, tmp_path / "runs"))
+    assert out["textures"] == 9 and out["materials"] == 6 and out["categories"] == 3
+    kt, kc, lomo = (out["protocols"][p] for p in ("known_texture", "known_category", "lomo"))
+    assert (kt["classes"], kt["test_recordings"]) == (9, 18) and (kc["classes"], kc["folds"]) == (3, 1)
+    assert lomo["folds"] == 6 and lomo["test_recordings"] == 90
+    for row in (kt, kc, lomo):
+        assert set(row["baselines"]) == {"mfcc-stats-centroid", "mfcc-stats-knn", "mfcc-stats-logreg"}
+        assert row["network"]["seeds"] == [0, 1] and len(row["network"]["accuracy_per_seed"]) == 2
+    # the textures are tone bands 300 Hz apart: known-material is easy for the baselines
+    assert kt["baselines"]["mfcc-stats-knn"] >= 0.9 and kc["baselines"]["mfcc-stats-centroid"] >= 0.9
+    cells = sorted((tmp_path / "runs").glob("*.json"))
+    # one file per (protocol, model, seed, fold): 3 baselines + 2 seeds, 1 known split each, 6 LOMO folds
+    assert len(cells) == 2 * (3 + 2) + 6 * (3 + 2) and out["reused_cells"] == 0
+    # stopped and rerun: nothing is recomputed, the same figures come back
+    cells[-1].unlink()
+    again = lmt_sound.run(_bench_args(lmt_folder, tmp_path / "runs"))
+    assert again["reused_cells"] == len(cells) - 1
+    for k, row in out["protocols"].items():
+        assert again["protocols"][k]["network"] == {**row["network"], "train_seconds": again["protocols"][k]["network"]["train_seconds"]}
+        assert again["protocols"][k]["baselines"] == row["baselines"]
+
+
+def test_evaluate_known_protocol_runs_on_an_lmt_folder_and_prints_baselines(lmt_folder, tmp_path, capsys):
+    """It used to refuse: the unknown-material leak check applied to a known-material split."""
+    assert main(["evaluate", "--data", str(lmt_folder), "--config", "tiny", "--epochs", "2", "--protocol", "known",
+                 "--label", "surface", "--test-takes", "9", "10", "--out-dir", str(tmp_path / "ev"), "--quiet"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out["baselines"]) == {"mfcc-stats-centroid", "mfcc-stats-knn", "mfcc-stats-logreg"}
+    metrics = json.loads((tmp_path / "ev" / "metrics.json").read_text())
+    assert metrics["label"] == "surface" and len(metrics["classes"]) == 9
+    assert sum(map(sum, metrics["confusion"])) == 18  # takes 9 and 10 of each texture
