@@ -126,17 +126,34 @@ class PipelineReport:
         return d
 
 
+#: draw_unseen seed offset of the main job's default surfaces: a user's surface is never in the
+#: catalog, so by default the lane is a material drawn fresh from a category's prior, with draw
+#: seeds no shipped model trained on (the shipped MTCNN: seed 0; the force network: 900001).
+MAIN_JOB_DRAW_SEED = 500_000
+
+
 def draw_surface(name, seed: int):
-    """The lane's surface: a `Surface` as given, a catalog name, else drawn with `seed` from the
-    whole catalog."""
+    """The lane's surface: a `Surface` as given, a catalog name, else a never-seen material:
+    category `seed`'s rng picks, drawn by `draw_unseen(category, 1, MAIN_JOB_DRAW_SEED + seed)`."""
     from robots.sim import surfaces
 
     if name is not None and not isinstance(name, str):
         return name
     if name:
         return surfaces.get_surface(name)
-    pool = sorted(surfaces.catalog().values(), key=lambda s: s.name)
-    return pool[int(np.random.default_rng(seed).integers(len(pool)))]
+    category = surfaces.CATEGORIES[int(np.random.default_rng(seed).integers(len(surfaces.CATEGORIES)))]
+    return surfaces.draw_unseen(category, 1, MAIN_JOB_DRAW_SEED + int(seed))[0]
+
+
+def _met_in_training(classifier, surface) -> bool | None:
+    """Whether `surface` (simulator truth: for the report only) is among the classifier's fitting
+    or validation materials (its provenance); None when the checkpoint does not say."""
+    from perception.provenance import overlap, provenance_of
+
+    prov = provenance_of(getattr(classifier, "clf", classifier))
+    if not (prov.get("fit") or prov.get("validation")):
+        return None
+    return bool(overlap(prov, [surface.name]))
 
 
 class _Stages:
@@ -204,6 +221,19 @@ def _sense_until_confident(stage, classifier, cfg: PipelineConfig, notes: list, 
     return probs_all
 
 
+def _same_signal_model(classifier, retrain: str, where: str = "(given object)"):
+    """`classifier`, refused (`SignalModelError`) when it was trained on another signal model than
+    the simulator's: names of simulated materials survive a change of their priors, so only the
+    recorded version tells (perception/provenance.py)."""
+    from perception.provenance import check_signal_model, provenance_of
+    from robots.sim.sensors import SIGNAL_MODEL_VERSION
+
+    inner = getattr(classifier, "clf", classifier)      # a KerzelClassifier wraps a perception Classifier
+    check_signal_model(provenance_of(inner), SIGNAL_MODEL_VERSION, where,
+                       retrain_hint=f"retrain it on this simulator with: {retrain}")
+    return classifier
+
+
 def _perceive_xela(cfg: PipelineConfig, report: PipelineReport, stage: _Stages, state: dict,
                    cleanup: Callable[[], None]) -> tuple[list, np.ndarray]:
     """Camera -> grasp the XELA-Sound tool -> swipe(s) -> MTCNN -> put the tool back."""
@@ -249,8 +279,10 @@ def _perceive_xela(cfg: PipelineConfig, report: PipelineReport, stage: _Stages, 
     surface = state["surface"]
     grasp = stage("locate+grasp", lambda: cell.grasp())
 
-    classifier = stage("classify", lambda: cfg.classifier if cfg.classifier is not None
-                       else load_default_classifier(cfg.classifier_path))
+    classifier = stage("classify", lambda: _same_signal_model(
+        cfg.classifier if cfg.classifier is not None else load_default_classifier(cfg.classifier_path),
+        "curlbot train --data D --config shipped (docs/shipped_model.md)",
+        "(given object)" if cfg.classifier is not None else str(classifier_path_of(cfg))))
     rec_cfg = RecordConfig(modalities=tuple(classifier.modalities))
     site0 = sim_site(cell.world, cell.robot)
     swipes: list[dict] = []
@@ -284,6 +316,7 @@ def _perceive_xela(cfg: PipelineConfig, report: PipelineReport, stage: _Stages, 
         "predicted": classes[top], "probability": float(probs[top]),
         "probabilities": {c: float(v) for c, v in zip(classes, probs)},
         "correct": classes[top] == surface.category, "swipes": swipes,
+        "material_in_training": _met_in_training(classifier, surface),
         "model": "(given object)" if cfg.classifier is not None else str(classifier_path_of(cfg)),
     }
 
@@ -318,8 +351,10 @@ def _perceive_force(cfg: PipelineConfig, report: PipelineReport, stage: _Stages,
             unknown = sorted(set(clf.classes) - set(table.names))
             if unknown:
                 raise ConfigError(f"the given classifier predicts {unknown}; the physics knows {sorted(table.names)}")
-            return table, clf
-        return table, load_force_classifier(cfg.classifier_path, classes=table.names)
+            return table, _same_signal_model(clf, "curlbot train-force --seed 0 (docs/kerzel.md)")
+        return table, _same_signal_model(load_force_classifier(cfg.classifier_path, classes=table.names),
+                                         "curlbot train-force --seed 0 (docs/kerzel.md)",
+                                         str(cfg.classifier_path or DEFAULT_FORCE_CHECKPOINT))
 
     table, classifier = stage("classifier", load)
 

@@ -5,7 +5,9 @@ The recipe (docs/shipped_model.md): `curlbot generate --out D --takes 2 --unseen
 --seed 0`, then `curlbot train --data D --config shipped --out CKPT`; this bench runs the same
 two functions (`app.commands.generate.generate_surfaces` + `policies.bulk.generate`, then
 `perception.training.train` with `load_config("shipped")`). Evaluation sets, all of materials
-never in any training set:
+never in any training set (checked against the checkpoint's provenance and the recipe's
+materials before scoring; `--sensors ideal` measures a signal-model-1 checkpoint on signal
+model 1's ideal sensors, the "before" of issue 14):
 
 - `unseen_bulk`: `--unseen-per-category` fresh materials per category from
   `draw_unseen(category, n, seed)` with seeds >= 1000 (training draws use seed 0), `--takes`
@@ -48,8 +50,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--retrain-seed", type=int, default=None, help="train seed of the retrain (default: the config's)")
     parser.add_argument("--unseen-per-category", type=int, default=3, help="fresh bulk materials per category (default 3)")
     parser.add_argument("--takes", type=int, default=4, help="bulk swipes per fresh material (default 4)")
-    parser.add_argument("--arm-per-category", type=int, default=1,
-                        help="fresh materials per category swiped by the simulated arm (0: skip; default 1)")
+    parser.add_argument("--arm-per-category", type=int, default=3,
+                        help="fresh materials per category swiped by the simulated arm (0: skip; default 3: "
+                             "24 materials)")
+    parser.add_argument("--sensors", choices=list(SENSOR_SETTINGS), default="honest",
+                        help="honest: the simulator's signal model as it is (default); ideal: signal model 1's "
+                             "ideal sensors (XelaSoundTool.ideal()), to measure a checkpoint of signal model 1 "
+                             "the way it was made ('before'); only-*: one realism item of signal model 2 alone "
+                             "(with --any-signal-model: what that item costs a model trained without it)")
+    parser.add_argument("--any-signal-model", action="store_true",
+                        help="score a checkpoint on another signal model's data (an ablation, labelled as such; "
+                             "never a product figure)")
     parser.add_argument("--arm-data", nargs="+", default=None,
                         help="reuse arm recordings from these .h5 files (else recorded now)")
     parser.add_argument("--holdout-fold", type=int, default=None,
@@ -61,17 +72,48 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 # -- evaluation sets -------------------------------------------------------------------------
-def unseen_bulk(per_category: int, takes: int, seed: int = EVAL_UNSEEN_SEED, progress: bool = False) -> list:
+#: --sensors settings: SensorRealism overrides (None: the ideal tool).
+SENSOR_SETTINGS: dict = {
+    "honest": {},
+    "ideal": None,
+    "only-pad": dict(xela_gain_sigma=0.0, xela_offset_sigma_counts=0.0, xela_drift_sigma_counts_per_s=0.0,
+                     texture_per_track=False, motor_noise_pa_at_ref=0.0, lab_noise_pa=0.0),
+    "only-calibration": dict(pad_mu_swipe_sigma=0.0, texture_per_track=False, motor_noise_pa_at_ref=0.0,
+                             lab_noise_pa=0.0, pad_pairing=False),
+    "only-texture": dict(pad_mu_swipe_sigma=0.0, xela_gain_sigma=0.0, xela_offset_sigma_counts=0.0,
+                         xela_drift_sigma_counts_per_s=0.0, motor_noise_pa_at_ref=0.0, lab_noise_pa=0.0,
+                         pad_pairing=False),
+    "only-noise": dict(pad_mu_swipe_sigma=0.0, xela_gain_sigma=0.0, xela_offset_sigma_counts=0.0,
+                       xela_drift_sigma_counts_per_s=0.0, texture_per_track=False, pad_pairing=False),
+}
+
+
+def _tool(sensors: str):
+    from robots.sim.sensors import SensorRealism, XelaSoundTool
+    over = SENSOR_SETTINGS[sensors]
+    return XelaSoundTool.ideal() if over is None else XelaSoundTool(realism=SensorRealism(**over))
+
+
+def expected_signal_model(sensors: str) -> str:
+    """The signal model a checkpoint must have been trained on to be scored on `sensors` data."""
+    from robots.sim.sensors import SIGNAL_MODEL_VERSION
+    return {"ideal": "1", "honest": SIGNAL_MODEL_VERSION}.get(sensors, f"{SIGNAL_MODEL_VERSION} ({sensors})")
+
+
+def unseen_bulk(per_category: int, takes: int, seed: int = EVAL_UNSEEN_SEED, progress: bool = False,
+                sensors: str = "honest") -> list:
     """Bulk recordings of `per_category` fresh materials per category (draw seed `seed`)."""
     from app.commands.generate import DEFAULT_MODALITIES, bulk_config
     from policies.bulk import generate
     from robots.sim.surfaces import CATEGORIES, draw_unseen
 
     surfaces = [s for c in CATEGORIES for s in draw_unseen(c, per_category, seed)]
-    return generate(surfaces, takes, seed, config=bulk_config(), modalities=DEFAULT_MODALITIES, progress=progress)
+    return generate(surfaces, takes, seed, config=bulk_config(), modalities=DEFAULT_MODALITIES, progress=progress,
+                    tool=_tool(sensors))
 
 
-def arm_recordings(per_category: int, seed: int = EVAL_ARM_SEED, out: str | None = None, progress: bool = False) -> list:
+def arm_recordings(per_category: int, seed: int = EVAL_ARM_SEED, out: str | None = None, progress: bool = False,
+                   sensors: str = "honest") -> list:
     """One swipe of each of `per_category` fresh materials per category by the simulated UR5
     (camera locate, grasp, `record_swipe`); appended to `out` when given."""
     import tempfile
@@ -87,8 +129,9 @@ def arm_recordings(per_category: int, seed: int = EVAL_ARM_SEED, out: str | None
     try:
         grasp = cell.grasp()
         site, origin, cfg = sim_site(cell.world, cell.robot), cell.world.config.patch_center_xy_m, RecordConfig()
+        tool = _tool(sensors)
         recs = record_session(surfaces, 1, out, lambda s, i, sd: record_swipe(cell.robot, site, s, sd, cfg,
-                                                                               patch_origin_m=origin)[0],
+                                                                               patch_origin_m=origin, tool=tool)[0],
                               seed=seed, before_surface=lambda s: apply_surface(cell.world, s), progress=progress)
         place_tool(cell.robot, grasp.T_base_pad)
     finally:
@@ -111,14 +154,15 @@ def score(clf, recordings) -> dict:
 
 
 # -- the recipe ------------------------------------------------------------------------------
-def training_recordings(progress: bool = False, exclude_materials: set[str] | None = None) -> list:
+def training_recordings(progress: bool = False, exclude_materials: set[str] | None = None,
+                        sensors: str = "honest") -> list:
     """The recipe's dataset in memory (what `curlbot generate` writes with RECIPE's arguments)."""
     from app.commands.generate import DEFAULT_MODALITIES, bulk_config, generate_surfaces
     from policies.bulk import generate
 
     surfaces = generate_surfaces(RECIPE["unseen_per_category"], RECIPE["seed"])
     recs = generate(surfaces, RECIPE["takes"], RECIPE["seed"], config=bulk_config(), modalities=DEFAULT_MODALITIES,
-                    progress=progress)
+                    progress=progress, tool=_tool(sensors))
     if exclude_materials:
         recs = [r for r in recs if r.material not in exclude_materials]
     return recs
@@ -161,16 +205,33 @@ def run(args: argparse.Namespace) -> dict:
     torch.set_num_threads(args.threads)
     prog = not args.no_progress
     ckpt_path = Path(args.checkpoint) if args.checkpoint else DEFAULT_CHECKPOINT
+    from perception.provenance import MaterialOverlapError, check_signal_model, overlap, provenance_of
+
     shipped = load_default_classifier(ckpt_path)
+    if not args.any_signal_model:
+        check_signal_model(provenance_of(shipped), expected_signal_model(args.sensors), str(ckpt_path),
+                           retrain_hint="pass --sensors ideal for a signal-model-1 checkpoint, or retrain it "
+                                        "(docs/shipped_model.md)")
     t0 = time.perf_counter()
-    sets = {"unseen_bulk": unseen_bulk(args.unseen_per_category, args.takes, progress=prog)}
+    sets = {"unseen_bulk": unseen_bulk(args.unseen_per_category, args.takes, progress=prog, sensors=args.sensors)}
     if args.arm_data:
         from perception.dataset import read_dataset
         sets["arm"] = [r for p in args.arm_data for r in read_dataset(p).recordings]
     elif args.arm_per_category > 0:
-        sets["arm"] = arm_recordings(args.arm_per_category, progress=prog)
+        sets["arm"] = arm_recordings(args.arm_per_category, progress=prog, sensors=args.sensors)
     eval_s = time.perf_counter() - t0
+    # no figure may test on a material the checkpoint was trained or validated on
+    from app.commands.generate import generate_surfaces
+    trained = {s.name for s in generate_surfaces(RECIPE["unseen_per_category"], RECIPE["seed"])}
+    for name, recs_ in sets.items():
+        hits = overlap(provenance_of(shipped), recs_) + [{"name": n, "in": ["recipe"]}
+                                                        for n in sorted({r.surface for r in recs_} & trained)]
+        if hits:
+            raise MaterialOverlapError(f"evaluation set {name!r} overlaps the checkpoint's training materials: "
+                                       f"{[h['name'] for h in hits][:10]}; expected materials it never met")
     result: dict = {"checkpoint": str(ckpt_path), "recipe": dict(RECIPE), "eval_data_s": round(eval_s, 1),
+                    "sensors": args.sensors, "signal_model": expected_signal_model(args.sensors),
+                    "checkpoint_signal_model": provenance_of(shipped).get("signal_model"),
                     "unseen_bulk_source": f"draw_unseen(category, {args.unseen_per_category}, seed={EVAL_UNSEEN_SEED}), "
                                           f"{args.takes} bulk takes each, pressed at the policy's 1.0 N",
                     "arm_source": (f"{args.arm_data}" if args.arm_data else
@@ -183,7 +244,7 @@ def run(args: argparse.Namespace) -> dict:
     result["shipped"]["temperature"] = shipped.temperature
     result["shipped"]["size_mb"] = round(ckpt_path.stat().st_size / 1e6, 2)
     if not args.no_retrain or args.holdout_fold is not None or args.paper_width:
-        recs = training_recordings(progress=prog)
+        recs = training_recordings(progress=prog, sensors=args.sensors)
     if not args.no_retrain:
         clf, secs = train_recipe(recs, args.threads, args.retrain_seed, prog)
         result["retrained"] = {"train_s": round(secs, 1), "epochs_run": clf.info["epochs_run"],
@@ -218,7 +279,7 @@ def run(args: argparse.Namespace) -> dict:
                 "classes": shipped.classes, "modalities": shipped.modalities, "rates_hz": shipped.rates_hz,
                 "training_data": {"catalog_surfaces": 52, "drawn_materials": "24 per category, draw_unseen seed 0",
                                   "takes": 2, "bulk_seed": 0, "press_n": 1.0,
-                                  "recordings": 488},
+                                  "recordings": 488, "signal_model": provenance_of(shipped).get("signal_model")},
                 "measured": result}
         Path(args.write_json).write_text(json.dumps(meta, indent=2, default=float) + "\n")
     return result

@@ -28,8 +28,9 @@ from reasoning.shots import SHOTS
 
 def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--surface", metavar="NAME",
-                        help="the lane's surface from robots/sim/surfaces.py (default: drawn "
-                             "with --seed among the catalog surfaces of the class)")
+                        help="the lane's surface from robots/sim/surfaces.py (default: a material "
+                             "never seen in training, drawn with --seed from a category's prior; with "
+                             "--material, a catalog surface of that class)")
     parser.add_argument("--mode", choices=["arm", "block"], default="arm",
                         help="arm: the SimUR5 delivers the block (default); block: the planned "
                              "release state is given to the block directly")
@@ -158,7 +159,10 @@ def run_main_job(args: argparse.Namespace) -> int:
 
 def _print_main(d: dict) -> None:
     s, pr, ph, pl, o, t = d["surface"], d["perception"], d["physics"], d["plan"], d["outcome"], d["truth"]
-    print(f"surface (simulation truth): {s['name']} ({s['category']}, mu {s['mu_true']:.3f})")
+    seen = pr.get("material_in_training")
+    met = {True: "a material the classifier was trained on", False: "never seen in training",
+           None: "training materials unknown"}[seen]
+    print(f"surface (simulation truth): {s['name']} ({s['category']}, mu {s['mu_true']:.3f}; {met})")
     if pr.get("sensor") == "force":
         how = f"{len(pr['explorations'])} pressure + lateral exploration(s), Kerzel network"
     else:

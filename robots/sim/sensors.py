@@ -112,6 +112,7 @@ class SensorRealism:
     """
 
     enabled: bool = True
+    pad_pairing: bool = True                  # the pad's own friction (Surface.pad_mu_at) [-]
     pad_mu_swipe_sigma: float = 0.03
     xela_gain_sigma: float = 0.05
     xela_offset_sigma_counts: float = 40.0
@@ -459,7 +460,10 @@ def _arm_and_lab_noise(rr: np.random.Generator, t: np.ndarray, p: np.ndarray, ta
     """
     n = len(ta)
     seg = np.linalg.norm(np.diff(p, axis=0), axis=1) / np.diff(t)
-    v_knots = np.concatenate([[seg[0]], 0.5 * (seg[1:] + seg[:-1]), [seg[-1]]]) if len(seg) > 1 else np.full(len(t), seg[0])
+    if len(seg) > 1:
+        v_knots = np.concatenate([[seg[0]], 0.5 * (seg[1:] + seg[:-1]), [seg[-1]]])
+    else:
+        v_knots = np.full(len(t), seg[0])
     v_tool = np.interp(ta, t, v_knots)
     level = real.motor_noise_pa_at_ref * np.clip(v_tool / real.motor_ref_speed_mps, 0.0, 8.0)
     broad = _pink(rr, n, fs, 1.0)
@@ -533,12 +537,13 @@ def synthesize(surface: Surface, t_s, positions_m, normal_force_n, *, tool: Xela
     normal = np.where(in_contact, np.maximum(fn + k_series * (h_pad - h_pad[in_contact].mean() if in_contact.any() else 0.0), 0.0), 0.0)
     # The pad's friction on the surface, not the block's (Surface.pad_mu_at; signal model 1 and
     # the ideal tool: the block's). The stick-slip excess scales alike.
-    if real.enabled:
+    if real.enabled and real.pad_pairing:
         mu = pad_factor * surface.pad_mu_at(v)
         mu_k_ref = pad_factor * float(surface.pad_mu_at(V_REF_MPS))
         mu_s = pad_factor * surface.pad_mu_static
     else:
-        mu, mu_k_ref, mu_s = surface.mu_at(v), surface.mu_kinetic, surface.mu_static
+        mu = pad_factor * surface.mu_at(v)
+        mu_k_ref, mu_s = pad_factor * surface.mu_kinetic, pad_factor * surface.mu_static
     sliding_f = mu * normal + normal * slope
     # stick-slip while sliding: a zero-mean sawtooth, slow load / sudden release, with the
     # spatial period the pad's shear spring needs to store (mu_s - mu_k) F_n

@@ -40,7 +40,10 @@ def test_reduced_run_learns_compliance_and_materials(reduced):
     # 120 explorations, 12 in each test split: chance is 33 % (compliance) and 17 % (material)
     assert t["compliance"]["full"]["mean"] >= 75.0
     assert t["compliance"]["pressure"]["mean"] >= 75.0   # the compliance value alone separates the ratings
-    assert t["material"]["lateral"]["mean"] >= 50.0
+    # at least twice chance: signal model 2 gives every exploration its own texture realisation
+    # and pad friction spread, so the lateral path no longer meets the texture it trained on
+    # (41.7 % here, 50+ % on signal model 1; issue 18 is where the lateral signal gains back)
+    assert t["material"]["lateral"]["mean"] >= 2 * 100.0 / 6
     # the noise of Sec. V-C (mean 1, std 1 on [-1, 1] data) costs the lateral path accuracy
     assert t["material_noise"]["lateral"]["mean"] < t["material"]["lateral"]["mean"]
 
