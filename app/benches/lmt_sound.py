@@ -266,9 +266,13 @@ def _pretrain_rows(args, recs, feats, base, store: _Store, data_key: str) -> dic
         tag = "all" if takes is None else str(takes)
         splits = [_limit_takes(sp, recs, takes) for sp in _splits("lomo", recs)]
         for kind, init in (("scratch", None), ("pretrained", ckpt)):
-            key = _digest(data_key, cfg.to_dict(), args.refit, kind, str(ckpt.name) if init else None)
-            cells = [store.get(f"pretrain__{kind}__takes{tag}__{_safe(sp.name)}__{key}",
-                               lambda sp=sp, init=init: _run_fold(recs, feats, cfg, sp, 0, args.refit, init))
-                     for sp in splits]
+            if init is None and takes is None:  # the LOMO protocol's own seed-0 folds
+                key = _digest(data_key, cfg.to_dict(), args.refit)
+                ids = [f"lomo__network__seed0__{_safe(sp.name)}__{key}" for sp in splits]
+            else:
+                key = _digest(data_key, cfg.to_dict(), args.refit, kind, str(ckpt.name) if init else None)
+                ids = [f"pretrain__{kind}__takes{tag}__{_safe(sp.name)}__{key}" for sp in splits]
+            cells = [store.get(cid, lambda sp=sp, init=init: _run_fold(recs, feats, cfg, sp, 0, args.refit, init))
+                     for cid, sp in zip(ids, splits)]
             rows[f"takes_{tag}_{kind}"] = _pooled(cells, labels)["accuracy_mean"]
     return {"pretraining": info, "lomo_accuracy_seed0": rows}
