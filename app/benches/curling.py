@@ -266,18 +266,19 @@ def _bin_of(x: float, edges=DMU_BINS) -> int:
 
 
 def _figures(shot: str, rows: list[dict]) -> dict:
-    """n, slide: ASDE / median |error| / within 1 cm; raise, takeout: success; all: the share of
-    stops inside the predicted 5-95 % interval."""
+    """n, slide: ASDE / median |error| (shots executed) and within 1 cm; raise, takeout: success
+    (both over all n: a shot refused as infeasible is a miss); the share of executed stops inside
+    the predicted 5-95 % interval."""
     done = [r for r in rows if "error_m" in r]
     d: dict = {"n": len(rows), "infeasible": len(rows) - len(done)}
     if not done:
         return d
     err = np.abs([r["error_m"] for r in done])
+    hit = float(np.mean([bool(r.get("success", False)) for r in rows]))   # an infeasible shot is a miss
     if shot == "slide":
-        d.update(asde_m=float(err.mean()), median_abs_error_m=float(np.median(err)),
-                 within_0_01_m=float(np.mean([r["success"] for r in done])))
+        d.update(asde_m=float(err.mean()), median_abs_error_m=float(np.median(err)), **{"within_0.01_m": hit})
     else:
-        d["success_rate"] = float(np.mean([r["success"] for r in done]))
+        d["success_rate"] = hit
     d["stop_in_predicted_interval"] = float(np.mean([r["in_interval"] for r in done]))
     return d
 
@@ -341,7 +342,9 @@ def _drawn(args: argparse.Namespace, table, sheet, limits, noise, target: float)
                     bar.update(1)
     bar.close()
 
-    bins = [{"abs_mu_minus_class_mean": [DMU_BINS[i], DMU_BINS[i + 1]]} for i in range(len(DMU_BINS) - 1)]
+    def label(edges, i, fmt):
+        return f"{edges[i]:{fmt}}-{edges[i + 1]:{fmt}}"
+
     figures: dict = {}
     for shot in SHOTS:
         figures[shot] = {}
@@ -349,13 +352,13 @@ def _drawn(args: argparse.Namespace, table, sheet, limits, noise, target: float)
             rows = [r for r in records if r["shot"] == shot and r["plan"] == which]
             figures[shot][which] = {
                 "all": _figures(shot, rows),
-                "by_abs_mu_minus_class_mean": [
-                    {**b, **_figures(shot, [r for r in rows if _bin_of(abs(r["mu_minus_class_mean"])) == i])}
-                    for i, b in enumerate(bins)],
-                "by_abs_z": [
-                    {"abs_z": [Z_BINS[i], Z_BINS[i + 1]],
-                     **_figures(shot, [r for r in rows if _bin_of(abs(r["z"]), Z_BINS) == i])}
-                    for i in range(len(Z_BINS) - 1)],
+                "by_abs_mu_minus_class_mean": {
+                    label(DMU_BINS, i, ".3f"): _figures(shot, [r for r in rows
+                                                              if _bin_of(abs(r["mu_minus_class_mean"])) == i])
+                    for i in range(len(DMU_BINS) - 1)},
+                "by_abs_z": {
+                    label(Z_BINS, i, ".1f"): _figures(shot, [r for r in rows if _bin_of(abs(r["z"]), Z_BINS) == i])
+                    for i in range(len(Z_BINS) - 1)},
                 "by_class": {c: _figures(shot, [r for r in rows if r["category"] == c]) for c in CATEGORIES},
             }
     mus = {c: [float(s.mu_kinetic) for s in drawn if s.category == c] for c in CATEGORIES}
@@ -366,11 +369,13 @@ def _drawn(args: argparse.Namespace, table, sheet, limits, noise, target: float)
         "draw_seed": args.drawn_seed,
         "mu_per_class": {c: {"min": min(v), "max": max(v), "class_mean": table.get(c).mu_mean}
                          for c, v in mus.items() if v},
-        "surfaces_per_bin": [
-            {**b, "n": sum(_bin_of(abs(float(s.mu_kinetic) - table.get(s.category).mu_mean)) == i for s in drawn)}
-            for i, b in enumerate(bins)],
+        "surfaces_per_abs_mu_minus_class_mean": {
+            label(DMU_BINS, i, ".3f"): sum(_bin_of(abs(float(s.mu_kinetic) - table.get(s.category).mu_mean)) == i
+                                           for s in drawn)
+            for i in range(len(DMU_BINS) - 1)},
         "figures": figures,
-        "shots": records,
+        # every shot, for plots and checks: only in the JSON (the table would be unreadable)
+        **({"shots": records} if getattr(args, "json", False) else {}),
     }
 
 
@@ -381,9 +386,7 @@ def _beside(drawn: dict, named: dict, table) -> dict:
     for shot, by_plan in drawn["figures"].items():
         out[shot] = {}
         for which, f in by_plan.items():
-            rows = {f"drawn |dmu| {b['abs_mu_minus_class_mean'][0]:.3f}-{b['abs_mu_minus_class_mean'][1]:.3f}":
-                    {k: v for k, v in b.items() if k != "abs_mu_minus_class_mean"}
-                    for b in f["by_abs_mu_minus_class_mean"]}
+            rows = {f"drawn |dmu| {b}": v for b, v in f["by_abs_mu_minus_class_mean"].items()}
             rows["drawn, all"] = f["all"]
             for name, e in named.items():
                 cell = e.get("correct_class", {}).get(shot, {}).get(which, {})

@@ -47,7 +47,7 @@ def test_tiny_setting_json_shape(capsys):
     assert ref["label"].startswith("class-mean reference") and abs(ref["mu_minus_class_mean"]) < 1e-9
     drawn = out["drawn"]
     assert drawn["surfaces"] == len(CATEGORIES) and drawn["mode"] == "block"
-    assert sum(b["n"] for b in drawn["surfaces_per_bin"]) == len(CATEGORIES)
+    assert sum(drawn["surfaces_per_abs_mu_minus_class_mean"].values()) == len(CATEGORIES)
     shots = drawn["shots"]
     assert len(shots) == len(CATEGORIES) * 3 * 2          # slide, raise, takeout x analytic, refined
     for s in shots:
@@ -58,7 +58,8 @@ def test_tiny_setting_json_shape(capsys):
     for shot in ("slide", "raise", "takeout"):
         f = drawn["figures"][shot]["refined"]
         assert f["all"]["n"] == len(CATEGORIES)
-        assert sum(b["n"] for b in f["by_abs_mu_minus_class_mean"]) == len(CATEGORIES)
+        assert sum(b["n"] for b in f["by_abs_mu_minus_class_mean"].values()) == len(CATEGORIES)
+        assert sum(b["n"] for b in f["by_abs_z"].values()) == len(CATEGORIES)
         key = "asde_m" if shot == "slide" else "success_rate"
         mine = [s for s in shots if s["shot"] == shot and s["plan"] == "refined" and "error_m" in s]
         assert key in f["all"]
