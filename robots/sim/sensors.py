@@ -177,7 +177,11 @@ class XelaConfig:
     drift_counts_per_s: float = 0.0
     min_counts: float = 0.0                      # 16-bit raw range
     max_counts: float = 65535.0
-    contact_threshold_counts: float = 39000.0    # seed 001, App. A
+    contact_threshold_counts: float = 39000.0    # seed 001, App. A: the press target
+    # what the recording calls "touched": half the threshold's rise over the in-air 38,000. Not the
+    # threshold itself: a press held AT the threshold reads below it whenever this swipe's zero or
+    # gain error is negative (SensorRealism), and the tool touched all the same
+    contact_detect_counts: float = 38500.0
     skin_stiffness_n_per_m: float = 5e3          # silicone skin in series with the surface (assumption)
     tangential_stiffness_n_per_m: float = 3e3    # pad shear stiffness: the initial stick (assumption)
     pad_length_m: float = 4.7e-3                 # taxel pitch: the pad bridges smaller features
@@ -349,7 +353,7 @@ class SensorStreams:
 
     streams: modality -> SensorStream in SI units (sound [Pa], accel [m/s^2], friction [N],
     normal [N]); raw: the XELA raw counts before calibration; contact: whether the taxel ever
-    crossed the contact threshold; truth: noise-free internals for tests and plots.
+    read a touch (`XelaConfig.contact_detect_counts`); truth: noise-free internals for tests and plots.
     """
 
     streams: dict[str, SensorStream]
@@ -604,7 +608,7 @@ def synthesize(surface: Surface, t_s, positions_m, normal_force_n, *, tool: Xela
         counts = cal.counts_from_n(gain * force, axis) + offset_err + drift * (tb - t[0])
         counts = counts + rng.normal(0.0, xc.noise_counts, counts.shape)
         raw[axis] = np.clip(np.round(counts), xc.min_counts, xc.max_counts)
-    contact = bool(np.any(raw["normal"] > xc.contact_threshold_counts))
+    contact = bool(np.any(raw["normal"] > xc.contact_detect_counts))
     streams["friction"] = SensorStream(cal.n_from_counts(raw["friction"], "friction"), xc.rate_hz, "N")
     streams["normal"] = SensorStream(cal.n_from_counts(raw["normal"], "normal"), xc.rate_hz, "N")
     if keep_truth:
