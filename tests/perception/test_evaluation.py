@@ -77,13 +77,15 @@ def test_cross_validation_keeps_test_materials_out_of_fit_val_and_normalisation(
 
 def test_assert_no_leak_catches_a_leak():
     recs = synth_recordings(n_per_material=1, seconds=0.1)
-    sp = Split("bad", (0, 1), (2,), ())
+    sp = Split("bad", (0, 1), (2,), (recs[2].material,))
 
     class Fake:
         info = {"fit_materials": [recs[2].material], "val_materials": []}
 
     with pytest.raises(LeakError, match="reached fit"):
         assert_no_leak(recs, sp, Fake())
+    # a known-material split (no test materials named) has its test materials in training by design
+    assert_no_leak(recs, Split("known", (0, 1), (2,), ()), Fake())
 
 
 def test_metrics_and_confusion_png(tmp_path):
