@@ -271,10 +271,13 @@ def _figures(shot: str, rows: list[dict]) -> dict:
     the predicted 5-95 % interval."""
     done = [r for r in rows if "error_m" in r]
     d: dict = {"n": len(rows), "infeasible": len(rows) - len(done)}
+    if not rows:
+        return d
+    hit = float(np.mean([bool(r.get("success", False)) for r in rows]))   # an infeasible shot is a miss
     if not done:
+        d["within_0.01_m" if shot == "slide" else "success_rate"] = hit
         return d
     err = np.abs([r["error_m"] for r in done])
-    hit = float(np.mean([bool(r.get("success", False)) for r in rows]))   # an infeasible shot is a miss
     if shot == "slide":
         d.update(asde_m=float(err.mean()), median_abs_error_m=float(np.median(err)), **{"within_0.01_m": hit})
     else:
