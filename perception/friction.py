@@ -4,15 +4,33 @@ What the tactile channels say about friction without a classifier (seed 001, App
 XELA's friction (y) and normal (z) forces during the force-held swipe). It is the pad's friction
 on the surface as far as the sensor's calibration holds, not the curling block's: friction
 belongs to a pair (robots/sim/surfaces.py, `PadFrictionPrior`; docs/sensors.md).
+
+The friction map (issue 15) turns it into evidence about the block's mu: a per-class forward
+model log r = alpha_c + beta log mu fitted on calibration materials whose block mu is known,
+with its spread from cross-validation over materials and its calibration (the classifier's
+temperature, the interval's inflation, the out-of-catalog threshold): `fit_friction_map`,
+stored as JSON by `FrictionMap` (perception/weights/friction_map.json, `curlbot
+train-friction`). The Bayes part lives in `reasoning.fusion`. What the map knows is the
+simulator's pad/block prior; a real cell refits it on its own reference surfaces
+(docs/curling.md, "Perceived friction").
 """
 
 from __future__ import annotations
 
+import json
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
 import numpy as np
 
 from perception.recording import Recording, RecordingError
+from reasoning.errors import CurlbotError
 
-__all__ = ["friction_ratio"]
+__all__ = ["friction_ratio", "log_friction_ratio", "slip_index", "CalibrationSample", "fit_friction_map",
+           "FrictionMap", "FrictionMapError", "DEFAULT_FRICTION_MAP"]
 
 
 def friction_ratio(recording: Recording, min_fraction: float = 0.5, min_normal_n: float = 0.1) -> float:
@@ -36,3 +54,246 @@ def friction_ratio(recording: Recording, min_fraction: float = 0.5, min_normal_n
                              "expected a swipe in contact")
     pressed = fn > min_fraction * float(np.median(fn[touching]))
     return float(fr[pressed].sum() / fn[pressed].sum())
+
+
+# ------------------------------------------------------------------ the friction map (issue 15)
+#: The shipped friction map (`curlbot train-friction` rebuilds it).
+DEFAULT_FRICTION_MAP = Path(__file__).parent / "weights" / "friction_map.json"
+FRICTION_MAP_FORMAT = 1
+
+
+class FrictionMapError(CurlbotError):
+    """The friction map is missing, malformed, or was fitted on another signal model."""
+
+
+def log_friction_ratio(recordings: Sequence[Recording]) -> float:
+    """Mean over the swipes of log `friction_ratio` [-]: what the friction map reads."""
+    if not recordings:
+        raise RecordingError("no recordings: the friction map needs at least one swipe")
+    return float(np.mean([np.log(friction_ratio(r)) for r in recordings]))
+
+
+def slip_index(recording: Recording, min_fraction: float = 0.5, min_normal_n: float = 0.1) -> float:
+    """Stick-slip statistic of the friction channel [-]: the standard deviation of the
+    sample-to-sample change of friction/normal on the pressed samples, over its mean."""
+    fn = np.asarray(recording.signals["normal"].data, dtype=float)
+    fr = np.asarray(recording.signals["friction"].data, dtype=float)
+    n = min(len(fn), len(fr))
+    fn, fr = fn[:n], fr[:n]
+    touching = fn > min_normal_n
+    if not np.any(touching):
+        raise RecordingError(f"recording {recording.name}: never in contact; no slip index")
+    pressed = fn > min_fraction * float(np.median(fn[touching]))
+    q = fr[pressed] / fn[pressed]
+    if q.size < 3:
+        raise RecordingError(f"recording {recording.name}: {q.size} pressed samples; the slip index needs 3")
+    return float(np.std(np.diff(q)) / max(abs(float(np.mean(q))), 1e-9))
+
+
+@dataclass(frozen=True)
+class CalibrationSample:
+    """One calibration material as the friction map's fit sees it.
+
+    material / category: its name and true category (known on a calibration material);
+    mu_block: the curling block's true kinetic friction on it [-] (a calibration label);
+    log_ratios: log friction ratio of each swipe [-]; probabilities: the classifier's class
+    probabilities as the pipeline combines them (first swipe, averaged with the second when the
+    first is below the confidence threshold), None when the classifier was trained on it;
+    log_ratio: the same swipes' mean log ratio [-]; slip: mean slip index [-].
+    """
+
+    material: str
+    category: str
+    mu_block: float
+    log_ratios: tuple[float, ...]
+    probabilities: tuple[float, ...] | None
+    log_ratio: float
+    slip: float = float("nan")
+
+
+def _folds(n: int, k: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    f = np.arange(n) % k
+    rng.shuffle(f)
+    return f
+
+
+def _fit_forward(samples: Sequence[CalibrationSample], categories: Sequence[str]):
+    """OLS of log r on class intercepts + a shared slope on log mu; the pooled model."""
+    rows, y, cls = [], [], []
+    for s in samples:
+        for lr in s.log_ratios:
+            rows.append(np.log(s.mu_block))
+            y.append(lr)
+            cls.append(categories.index(s.category))
+    lm, y, cls = np.array(rows), np.array(y), np.array(cls)
+    K = len(categories)
+    X = np.zeros((len(y), K + 1))
+    X[np.arange(len(y)), cls] = 1.0
+    X[:, K] = lm
+    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+    # Pooled (no class): the same slope, the classes' mean intercept. A free class-free fit would
+    # flatten the slope (the high-ratio classes, glass and metal, are the low-mu ones), which
+    # inverts badly outside the catalog; the pad pairing scaling with the block's friction is the
+    # physics, the unknown class only widens the intercept (its spread goes into the pooled sigma).
+    alpha = {c: float(coef[i]) for i, c in enumerate(categories)}
+    return alpha, float(coef[K]), float(np.mean(list(alpha.values()))), float(coef[K])
+
+
+def _interval_hit(belief, mu: float, level: float = 0.9) -> bool:
+    lo, hi = belief.quantile([(1 - level) / 2, (1 + level) / 2])
+    return bool(lo <= mu <= hi)
+
+
+def fit_friction_map(samples: Sequence[CalibrationSample], categories: Sequence[str], *, folds: int = 5,
+                     seed: int = 0, false_alarm: float = 0.05, target_coverage: float = 0.90,
+                     table=None) -> tuple["SwipeFrictionModel", dict]:
+    """Fit the swipe's forward model (`reasoning.fusion.SwipeFrictionModel`) and calibrate it.
+
+    1. alpha_c, beta (log r = alpha_c + beta log mu) by least squares on every swipe of every
+       sample (true categories); the pooled model: the same beta, the mean alpha_c;
+    2. sigma_c, pooled sigma: the RMS of held-out residuals, `folds`-fold cross-validation
+       grouped by material (no material in its own fit);
+    3. the classifier's temperature and floor: maximum likelihood of the true category over the
+       samples with `probabilities` (materials the classifier never saw);
+    4. inflation kappa: the fused 90 % interval's coverage of the true mu over those samples, each
+       predicted by the forward model of the folds without it, made `target_coverage`;
+    5. the out-of-catalog threshold: the (1 - false_alarm) quantile of their held-out scores.
+    Returns (model, report): the report holds the cross-validated figures.
+    """
+    from reasoning.fusion import SwipeFrictionModel, calibrate_probabilities, out_of_catalog_score, perceived_friction
+
+    categories = list(categories)
+    bad = sorted({s.category for s in samples} - set(categories))
+    if bad:
+        raise FrictionMapError(f"calibration samples of categories {bad}; the map knows {categories}")
+    missing = [c for c in categories if not any(s.category == c for s in samples)]
+    if missing:
+        raise FrictionMapError(f"no calibration sample of categories {missing}; every category needs some")
+    samples = list(samples)
+    alpha, beta, pa, pb = _fit_forward(samples, categories)
+    fold = _folds(len(samples), folds, seed)
+    resid = {c: [] for c in categories}
+    presid: list[float] = []
+    fold_fit = {}
+    for k in range(folds):
+        train = [s for s, f in zip(samples, fold) if f != k]
+        a_k, b_k, pa_k, pb_k = _fit_forward(train, categories)
+        fold_fit[k] = (a_k, b_k, pa_k, pb_k)
+        for s, f in zip(samples, fold):
+            if f != k:
+                continue
+            for lr in s.log_ratios:
+                resid[s.category].append(lr - a_k[s.category] - b_k * np.log(s.mu_block))
+                presid.append(lr - pa_k - pb_k * np.log(s.mu_block))
+    sigma = {c: float(np.sqrt(np.mean(np.square(resid[c])))) for c in categories}
+    psigma = float(np.sqrt(np.mean(np.square(presid))))
+
+    probed = [(s, f) for s, f in zip(samples, fold) if s.probabilities is not None]
+    T, floor = 1.0, 0.0
+    if probed:
+        P = np.array([s.probabilities for s, _ in probed])
+        true = np.array([categories.index(s.category) for s, _ in probed])
+        best = -np.inf
+        for t in np.geomspace(0.5, 8.0, 41):
+            for fl in np.linspace(0.0, 0.4, 41):
+                q = calibrate_probabilities(P, t, fl)
+                ll = float(np.mean(np.log(q[np.arange(len(true)), true])))
+                if ll > best:
+                    best, T, floor = ll, float(t), float(fl)
+
+    def model_for(k: int, kappa: float, threshold: float = math.inf) -> SwipeFrictionModel:
+        a_k, b_k, pa_k, pb_k = fold_fit[k]
+        return SwipeFrictionModel(tuple(categories), a_k, b_k, sigma, pa_k, pb_k, psigma, kappa, T, floor,
+                                  threshold, false_alarm)
+
+    report: dict = {"swipes": int(sum(len(s.log_ratios) for s in samples)), "materials": len(samples),
+                    "materials_with_probabilities": len(probed), "folds": folds,
+                    "residual_sigma_log": sigma, "pooled_sigma_log": psigma,
+                    "class_temperature": T, "class_floor": floor}
+    kappa = 1.0
+    if probed:
+        grid_k = np.round(np.arange(0.6, 2.01, 0.05), 2)
+        cover = []
+        for kap in grid_k:
+            hits = [_interval_hit(perceived_friction("fused", s.probabilities, s.log_ratio, model_for(f, kap),
+                                                     table).belief, s.mu_block) for s, f in probed]
+            cover.append(float(np.mean(hits)))
+        cover = np.array(cover)
+        kappa = float(grid_k[int(np.argmin(np.abs(cover - target_coverage) - 1e-9 * grid_k))])
+        report["coverage_by_inflation"] = dict(zip(map(float, grid_k), map(float, cover)))
+        scores = np.array([out_of_catalog_score(model_for(f, kappa), s.probabilities, s.log_ratio, table)
+                           for s, f in probed])
+        threshold = float(np.quantile(scores, 1.0 - false_alarm))
+        report["ooc_threshold"] = threshold
+        # the cross-validated figures at the chosen settings, per source
+        for source in ("class", "measured", "fused"):
+            errs, hits, flagged = [], [], []
+            for s, f in probed:
+                pf = perceived_friction(source, s.probabilities, s.log_ratio, model_for(f, kappa, threshold), table)
+                errs.append(abs(pf.belief.median / s.mu_block - 1.0))
+                hits.append(_interval_hit(pf.belief, s.mu_block))
+                flagged.append(pf.out_of_catalog)
+            report[f"cv_{source}"] = {"median_abs_rel_error": float(np.median(errs)),
+                                      "coverage_90": float(np.mean(hits)),
+                                      "out_of_catalog_flagged": float(np.mean(flagged))}
+    else:
+        threshold = math.inf
+    slips = np.array([s.slip for s in samples])
+    if np.isfinite(slips).all():
+        # does stick-slip carry what the class does not? correlation with the held-out residual
+        per = np.array([np.mean(s.log_ratios) - alpha[s.category] - beta * np.log(s.mu_block) for s in samples])
+        report["slip_vs_residual_correlation"] = float(np.corrcoef(np.log(slips), per)[0, 1])
+    report["inflation"] = kappa
+    model = SwipeFrictionModel(tuple(categories), alpha, beta, sigma, pa, pb, psigma, kappa, T, floor,
+                               threshold, false_alarm)
+    return model, report
+
+
+@dataclass(frozen=True)
+class FrictionMap:
+    """The fitted swipe friction map with its provenance (what `curlbot train-friction` writes).
+
+    model: the forward model and its calibration (`reasoning.fusion.SwipeFrictionModel`);
+    probe: the probe slide's calibration (`policies.probe`), {} if none; provenance: signal
+    model, classifier checkpoint, calibration materials and draw seed, the command; report:
+    its cross-validated figures.
+    """
+
+    model: object
+    probe: dict
+    provenance: dict
+    report: dict
+
+    def to_json(self) -> dict:
+        return {"format": FRICTION_MAP_FORMAT, "model": self.model.to_dict(), "probe": dict(self.probe),
+                "provenance": self.provenance, "report": self.report}
+
+    def save(self, path: str | os.PathLike) -> Path:
+        from perception.atomic import write_bytes_atomically
+
+        out = write_bytes_atomically(path, (json.dumps(self.to_json(), indent=1, default=float) + "\n").encode())
+        os.chmod(out, 0o644)          # a shipped file, readable like the checkpoints beside it
+        return out
+
+    @classmethod
+    def load(cls, path: str | os.PathLike | None = None, signal_model: str | None = None) -> "FrictionMap":
+        """Read a map; `signal_model` (e.g. `robots.sim.sensors.SIGNAL_MODEL_VERSION`), if given,
+        must equal the one it was fitted on."""
+        from reasoning.fusion import SwipeFrictionModel
+
+        p = Path(path) if path is not None else DEFAULT_FRICTION_MAP
+        if not p.exists():
+            raise FrictionMapError(f"{p}: no friction map; fit one with: curlbot train-friction --out {p}")
+        try:
+            d = json.loads(p.read_text())
+        except json.JSONDecodeError as exc:
+            raise FrictionMapError(f"{p}: not JSON ({exc}); refit with: curlbot train-friction --out {p}") from None
+        if d.get("format") != FRICTION_MAP_FORMAT:
+            raise FrictionMapError(f"{p}: format {d.get('format')!r}; this code reads format {FRICTION_MAP_FORMAT}")
+        got = str(d.get("provenance", {}).get("signal_model"))
+        if signal_model is not None and got != str(signal_model):
+            raise FrictionMapError(f"{p}: fitted on signal model {got}, the simulator is {signal_model}; refit "
+                                   f"with: curlbot train-friction --out {p}")
+        return cls(SwipeFrictionModel.from_dict(d["model"]), d.get("probe", {}), d.get("provenance", {}),
+                   d.get("report", {}))
