@@ -1,0 +1,368 @@
+"""`curlbot bench physics`: how well the robot perceives the block's friction, and the shots that
+follow, by friction source, on never-seen materials of every category (issue 15).
+
+Materials: `draw_unseen(category, n, seed=EVAL_SEED)` for each of the 8 categories (default 25
+each: 200), checked against the classifier's training materials and the friction map's
+calibration materials (an overlap is refused). Each is perceived ONCE (`policies.perceived.
+perceive_bulk`: bulk swipes, the shipped MTCNN, the pipeline's one-or-two-swipe rule) and probed
+once (`policies.probe.probe_slide`, on the fused belief), and those observations are reused by
+every row. Friction sources (rows):
+
+- class table (the seed's way): the table mixture on the classifier's probabilities;
+- measured only: the swipe's friction map alone (`reasoning.fusion`, "measured");
+- fused: class prior x measured likelihood ("fused");
+- fused + probe: the fused belief updated by the probe slide;
+- ORACLE true class / ORACLE true mu: read the simulator's truth ON PURPOSE, the floor-beater
+  and the ceiling, never the product's path.
+
+Perception columns over all materials: median |relative error| of the belief's median mu and how
+often its 90 % interval holds the true mu (with counts and figures per category). Shot columns:
+`--shot-trials` trials per shot type (round robin over the categories, taken from the perceived
+materials: slide, raise and takeout each their own surfaces), every row the same surfaces and
+execution seeds; the release from `choose_release` on the row's belief, refined by block
+rollouts on the belief's mean (`--refine-mode`), executed with the noise model (`--mode arm`
+by default); success and error from the simulator's stops (the camera is within 1 mm of them:
+bench pipeline). Out of the catalog: `draw_out_of_catalog(n, seed=OOC_SEED)` perceived alike;
+the detection rate at the map's false-alarm setting, and the false-alarm rate measured on the
+never-seen in-catalog materials. The surface-aware slide (`policies.curling.
+surface_aware_slides`, camera only, starting from the fused belief): the share of surfaces
+within 1 cm at shots 1, 2 and 3.
+
+Every result is written as it finishes under `--out-dir` (one JSON per perceived surface, per
+probe, per (row, trial) and per slide task, atomically) and `--resume` reuses the stored ones
+made with the same classifier, friction map, code and setting, running only the missing ones.
+`--tiny` is the CI setting.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+NAME = "physics"
+HELP = "perceived friction by source (class / measured / fused / + probe / oracles) x shot on never-seen materials"
+
+#: draw_unseen seed of the evaluation materials (disjoint from the shipped model's training
+#: draws, seed 0, and from the friction map's calibration draws, seed 700001).
+EVAL_SEED = 610_000
+#: draw_out_of_catalog seed of the out-of-catalog evaluation materials.
+OOC_SEED = 620_000
+SHOTS = ("slide", "raise", "takeout")
+ROWS = ("class", "measured", "fused", "fused+probe", "oracle_class", "oracle_mu")
+ROW_LABELS = {"class": "class table (the seed's way)", "measured": "measured only", "fused": "fused",
+              "fused+probe": "fused + probe", "oracle_class": "ORACLE true class (reads truth)",
+              "oracle_mu": "ORACLE true mu (reads truth)"}
+#: Code whose change changes a stored result (with the classifier and the friction map).
+_CODE = ("perception/friction.py", "reasoning/fusion.py", "reasoning/belief.py", "reasoning/decision.py",
+         "reasoning/shots.py", "reasoning/physics.py", "policies/probe.py", "policies/perceived.py",
+         "policies/curling.py", "policies/bulk.py", "policies/signals.py", "robots/sim/surfaces.py",
+         "robots/sim/sensors.py", "robots/sim/world.py", "app/benches/physics.py")
+_ROOT = Path(__file__).resolve().parents[2]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--per-category", type=int, default=25,
+                        help="never-seen materials per category for the perception columns (default 25: 200)")
+    parser.add_argument("--shot-trials", type=int, default=40, help="trials per shot type and row (default 40)")
+    parser.add_argument("--shots", nargs="+", choices=list(SHOTS), default=list(SHOTS))
+    parser.add_argument("--rows", nargs="+", choices=list(ROWS), default=list(ROWS))
+    parser.add_argument("--slide-surfaces", type=int, default=40,
+                        help="surfaces of the surface-aware slide task (default 40)")
+    parser.add_argument("--slide-shots", type=int, default=3)
+    parser.add_argument("--ooc", type=int, default=80, help="out-of-catalog materials (default 80, 20 per kind)")
+    parser.add_argument("--mode", choices=["arm", "block"], default="arm", help="shot delivery (default arm)")
+    parser.add_argument("--refine-mode", choices=["block", "arm", "none"], default="block",
+                        help="refinement rollouts on the believed mean friction (default block)")
+    parser.add_argument("--no-probe", action="store_true", help="skip the probe slides (and the + probe row)")
+    parser.add_argument("--friction-map", default=None, help="friction map JSON (default: the shipped one)")
+    parser.add_argument("--seed", type=int, default=EVAL_SEED, help=f"evaluation draw seed (default {EVAL_SEED})")
+    parser.add_argument("--ooc-seed", type=int, default=OOC_SEED)
+    parser.add_argument("--out-dir", default="runs/bench_physics")
+    parser.add_argument("--resume", action="store_true", help="reuse finished results in --out-dir")
+    parser.add_argument("--fresh", action="store_true", help="rerun everything, overwriting --out-dir")
+    parser.add_argument("--tiny", action="store_true",
+                        help="CI setting: 1 material per category, 2 trials per shot, block mode, 4 OOC, 2 slide surfaces")
+
+
+# ---------------------------------------------------------------------------- storage
+def _sha_files(paths) -> str:
+    h = hashlib.sha256()
+    for p in paths:
+        p = Path(p)
+        h.update(p.name.encode())
+        h.update(p.read_bytes() if p.exists() else b"(missing)")
+    return h.hexdigest()[:16]
+
+
+class _Store:
+    """One JSON per result under `root`, keyed: a stored result is reused only for the same key."""
+
+    def __init__(self, root: Path, key: dict, resume: bool):
+        self.root, self.key, self.resume = root, key, resume
+        self.reused = self.ran = 0
+
+    def get(self, rel: str, make):
+        from perception.atomic import write_bytes_atomically
+
+        path = self.root / rel
+        if self.resume and path.exists():
+            try:
+                stored = json.loads(path.read_text())
+                if stored.get("key") == self.key:
+                    self.reused += 1
+                    return stored["result"]
+            except (OSError, ValueError, KeyError):
+                pass
+        result = make()
+        write_bytes_atomically(path, json.dumps({"key": self.key, "result": result}, default=float).encode())
+        self.ran += 1
+        return result
+
+
+# ---------------------------------------------------------------------------- beliefs
+def _belief(row: str, ps: dict, probe: dict | None, fmodel, table):
+    """The row's `PerceivedFriction` for one perceived surface (oracles read truth on purpose)."""
+    from reasoning.belief import FrictionBelief
+    from reasoning.fusion import PerceivedFriction, perceived_friction
+
+    cats = list(fmodel.categories)
+    probs = dict(zip(ps["classes"], ps["probabilities"]))
+    p = [probs[c] for c in cats]
+    if row == "class":
+        return perceived_friction("class", p, None, fmodel, table)
+    if row in ("measured", "fused"):
+        return perceived_friction(row, p, ps["log_ratio"], fmodel, table)
+    if row == "fused+probe":
+        pf = perceived_friction("fused", p, ps["log_ratio"], fmodel, table)
+        return pf.with_probe(probe["release_v_mps"], probe["distance_m"], probe["sigma_m"], probe["bias_m"])
+    if row == "oracle_class":
+        return perceived_friction("class", [1.0 if c == ps["category"] else 0.0 for c in cats], None, fmodel, table)
+    if row == "oracle_mu":
+        b = FrictionBelief.point(ps["mu_true"], 1e-3)
+        return PerceivedFriction(b, "oracle", "true mu", False, float("nan"), float("nan"), {}, b.mean)
+    raise ValueError(row)
+
+
+def _perception_figures(items: list[tuple[str, float, object]]) -> dict:
+    """items: (category, mu_true, PerceivedFriction)."""
+    def figs(sub):
+        if not sub:
+            return {"n": 0}
+        err = [abs(pf.belief.median / mu - 1.0) for _, mu, pf in sub]
+        hit = [pf.interval(0.9)[0] <= mu <= pf.interval(0.9)[1] for _, mu, pf in sub]
+        return {"n": len(sub), "median_abs_rel_mu_error": float(np.median(err)),
+                "coverage_90": float(np.mean(hit)),
+                "out_of_catalog_flagged": float(np.mean([pf.out_of_catalog for _, _, pf in sub]))}
+
+    out = figs(items)
+    cats = sorted({c for c, _, _ in items})
+    out["per_category"] = {c: figs([x for x in items if x[0] == c]) for c in cats}
+    return out
+
+
+# ---------------------------------------------------------------------------- the bench
+def _interleave(per_cat: dict[str, list]) -> list:
+    """Round robin over the categories: c0[0], c1[0], ..., c0[1], ..."""
+    out, k = [], 0
+    while any(k < len(v) for v in per_cat.values()):
+        out += [v[k] for v in per_cat.values() if k < len(v)]
+        k += 1
+    return out
+
+
+def run(args: argparse.Namespace) -> dict:
+    from app.benches.pipeline import training_materials
+    from perception.friction import FrictionMap
+    from perception.shipped import DEFAULT_CHECKPOINT, load_default_classifier
+    from policies.curling import (NoiseModel, arm_limits_for, execute_shot, refine_release, sheet_for_world,
+                                  surface_aware_slides)
+    from policies.perceived import perceive_bulk
+    from policies.probe import probe_slide
+    from reasoning.decision import choose_release
+    from reasoning.errors import ConfigError, InfeasibleShotError
+    from reasoning.fusion import perceived_friction
+    from reasoning.properties import default_table
+    from robots.sim import surfaces as S
+    from robots.sim.sensors import SIGNAL_MODEL_VERSION
+
+    t_start = time.perf_counter()
+    if args.tiny:
+        args.per_category, args.shot_trials, args.slide_surfaces, args.slide_shots = 1, 2, 2, 2
+        args.ooc, args.mode = 4, "block"
+    rows = [r for r in args.rows if not (args.no_probe and r == "fused+probe")]
+    fmap = FrictionMap.load(args.friction_map, signal_model=SIGNAL_MODEL_VERSION)
+    fmodel = fmap.model
+    table = default_table()
+    clf = load_default_classifier()
+    map_path = Path(args.friction_map) if args.friction_map else Path(__file__).resolve().parents[2] / \
+        "perception" / "weights" / "friction_map.json"
+    setting = {k: getattr(args, k) for k in ("per_category", "shot_trials", "slide_shots", "mode", "refine_mode",
+                                             "seed", "ooc_seed")}
+    key = {"classifier_sha256": _sha_files([DEFAULT_CHECKPOINT]), "friction_map_sha256": _sha_files([map_path]),
+           "code_sha256": _sha_files([_ROOT / p for p in _CODE]), "setting": setting}
+    out_dir = Path(args.out_dir)
+    if out_dir.exists() and any(out_dir.rglob("*.json")) and not (args.resume or args.fresh):
+        raise ConfigError(f"{out_dir} holds results of an earlier run; pass --resume to reuse them (only the "
+                          "missing ones run) or --fresh to overwrite them")
+    store = _Store(out_dir, key, args.resume)
+
+    # ---- materials, checked against what the classifier and the map were fitted on
+    per_cat = {c: S.draw_unseen(c, args.per_category, args.seed) for c in S.CATEGORIES}
+    pool = _interleave(per_cat)
+    trained = training_materials(clf)
+    calib = set(fmap.provenance.get("calibration_materials", []))
+    bad = [(s.name, trained.overlaps(s) or "a friction-map calibration material")
+           for s in pool if trained.overlaps(s) or s.name in calib]
+    if bad:
+        raise ConfigError(f"{len(bad)} evaluation materials were fitted on: {bad[:3]}; choose another --seed")
+    ooc = S.draw_out_of_catalog(args.ooc, args.ooc_seed)
+    timings: dict[str, float] = {}
+
+    def perceive(idx: int, s) -> dict:
+        # each surface its own swipe seed (kinematics, XELA gain/offset, pad spread)
+        return perceive_bulk([s], clf, seed=args.seed + 17 + 7919 * idx)[0].as_dict()
+
+    t0 = time.perf_counter()
+    perceived = {s.name: store.get(f"perception/{s.name}.json", lambda idx=idx, s=s: perceive(idx, s))
+                 for idx, s in enumerate(pool + ooc)}
+    timings["perception_s"] = time.perf_counter() - t0
+
+    sheet = sheet_for_world(block_size_m=table.block.size_m)
+    limits, noise = arm_limits_for(), NoiseModel()
+    alpha, m = table.block_alpha, table.block.mass_kg
+
+    def do_probe(idx: int, s) -> dict:
+        ps = perceived[s.name]
+        pf = _belief("fused", ps, None, fmodel, table)
+        _, res = probe_slide(pf, s.mu_kinetic, sheet=sheet, limits=limits, noise=noise, seed=args.seed + 50_000 + idx,
+                             mode=args.mode, alpha=alpha, m_kg=m, calibration=fmap.probe)
+        return res.as_dict()
+
+    probes: dict[str, dict] = {}
+    if not args.no_probe:
+        t0 = time.perf_counter()
+        for idx, s in enumerate(pool):
+            probes[s.name] = store.get(f"probe/{s.name}.json", lambda idx=idx, s=s: do_probe(idx, s))
+        timings["probes_s"] = time.perf_counter() - t0
+
+    # ---- perception columns
+    perception: dict = {"materials": len(pool), "seed": args.seed,
+                        "counts_per_category": {c: len(v) for c, v in per_cat.items()}, "rows": {}}
+    beliefs: dict[tuple[str, str], object] = {}
+    for row in rows:
+        items = []
+        for s in pool:
+            pf = _belief(row, perceived[s.name], probes.get(s.name), fmodel, table)
+            beliefs[(row, s.name)] = pf
+            items.append((s.category, s.mu_kinetic, pf))
+        perception["rows"][row] = {"label": ROW_LABELS[row], **_perception_figures(items)}
+    cls_acc = [perceived[s.name]["predicted"] == s.category for s in pool]
+    perception["classification_accuracy"] = float(np.mean(cls_acc))
+    perception["probe_wall_s_median"] = float(np.median([p["wall_s"] for p in probes.values()])) if probes else None
+
+    # ---- out of the catalog
+    flagged_in = [beliefs[("fused", s.name)].out_of_catalog for s in pool] if "fused" in rows else []
+    ooc_out: dict = {"materials": len(ooc), "seed": args.ooc_seed, "stated_false_alarm": fmodel.ooc_false_alarm,
+                     "threshold": fmodel.ooc_threshold,
+                     "false_alarm_in_catalog_never_seen": float(np.mean(flagged_in)) if flagged_in else None,
+                     "per_kind": {}}
+    ooc_items, det = [], []
+    for s in ooc:
+        ps = perceived[s.name]
+        probs = dict(zip(ps["classes"], ps["probabilities"]))
+        pf = perceived_friction("fused", [probs[c] for c in fmodel.categories], ps["log_ratio"], fmodel, table)
+        kind = s.name.split("_")[1] if not s.name.startswith("ooc_odd") else "odd_combination"
+        ooc_items.append((kind, s.mu_kinetic, pf))
+        det.append(pf.out_of_catalog)
+    ooc_out["detection_rate"] = float(np.mean(det)) if det else None
+    figs = _perception_figures(ooc_items)
+    for kind, f in figs["per_category"].items():
+        ooc_out["per_kind"][kind] = {"n": f["n"], "detected": f["out_of_catalog_flagged"],
+                                     "median_abs_rel_mu_error": f["median_abs_rel_mu_error"],
+                                     "coverage_90": f["coverage_90"]}
+
+    # ---- shots: every row the same surfaces and seeds
+    t0 = time.perf_counter()
+    shots_out: dict = {r: {} for r in rows}
+    n_needed = args.shot_trials * len(args.shots)
+
+    def trial(row: str, shot: str, i: int, s) -> dict:
+        pf = beliefs[(row, s.name)]
+        target = sheet.start_m + 0.20 if shot == "slide" else None
+        rec = {"surface": s.name, "category": s.category, "mu_true": s.mu_kinetic, "mu_belief": pf.belief.mean,
+               "used": pf.used}
+        try:
+            d = choose_release(shot, pf.belief, alpha=alpha, m_a_kg=m, m_b_kg=m, limits=limits, sheet=sheet,
+                               target_m=target, sigma_m=noise.outcome_sigma_m(0.2))
+            plan = d.plan
+            if args.refine_mode != "none":
+                plan, _ = refine_release(plan, sheet, limits, alpha=alpha, m_a_kg=m, m_b_kg=m,
+                                         mu=pf.belief.mean, mode=args.refine_mode)
+            out = execute_shot(plan, s.mu_kinetic, sheet, alpha=alpha, m_a_kg=m, m_b_kg=m, noise=noise,
+                               seed=args.seed + 10_000 * (1 + SHOTS.index(shot)) + i, mode=args.mode, limits=limits)
+            rec.update(success=bool(out.success), error_m=float(out.error_m), infeasible=None,
+                       p_success=d.p_success)
+        except InfeasibleShotError as exc:
+            rec.update(success=False, error_m=float("nan"), infeasible=str(exc)[:200], p_success=0.0)
+        return rec
+
+    for k, shot in enumerate(args.shots):
+        surfaces_k = [pool[(k * args.shot_trials + i) % len(pool)] for i in range(args.shot_trials)]
+        for row in rows:
+            recs = [store.get(f"shots/{row}/{shot}_{i:03d}.json", lambda row=row, shot=shot, i=i, s=s: trial(row, shot, i, s))
+                    for i, s in enumerate(surfaces_k)]
+            errs = [abs(r["error_m"]) for r in recs if np.isfinite(r["error_m"])]
+            per = {}
+            for r in recs:
+                e = per.setdefault(r["category"], {"n": 0, "success": 0})
+                e["n"] += 1
+                e["success"] += int(r["success"])
+            shots_out[row][shot] = {"n": len(recs), "success": float(np.mean([r["success"] for r in recs])),
+                                    "mean_abs_error_mm": 1e3 * float(np.mean(errs)) if errs else None,
+                                    "infeasible": sum(r["infeasible"] is not None for r in recs),
+                                    "per_category": per}
+    timings["shots_s"] = time.perf_counter() - t0
+
+    # ---- the surface-aware slide (camera only), from the fused belief
+    t0 = time.perf_counter()
+    slide_out: dict = {}
+    if args.slide_surfaces > 0 and "fused" in rows:
+        start = n_needed
+        res = []
+        for i in range(args.slide_surfaces):
+            s = pool[(start + i) % len(pool)]
+
+            def task(s=s, i=i) -> dict:
+                steps = surface_aware_slides(s.mu_kinetic, sheet.start_m + 0.20, args.slide_shots,
+                                             beliefs[("fused", s.name)].belief, sheet=sheet, limits=limits, noise=noise,
+                                             seed=args.seed + 40_000 + i, mode=args.mode, alpha=alpha)
+                return {"surface": s.name, "category": s.category, "errors_m": [st.error_m for st in steps]}
+            res.append(store.get(f"slides/{i:03d}.json", task))
+        slide_out = {"surfaces": len(res), "start": "fused belief (no probe: each slide is one)",
+                     "within_1cm_at_shot": {str(k + 1): float(np.mean([abs(r["errors_m"][k]) <= 0.01 for r in res]))
+                                            for k in range(args.slide_shots)},
+                     "median_abs_error_mm_at_shot": {str(k + 1): 1e3 * float(np.median([abs(r["errors_m"][k]) for r in res]))
+                                                     for k in range(args.slide_shots)}}
+    timings["slides_s"] = time.perf_counter() - t0
+
+    table_rows = []
+    for row in rows:
+        pr = perception["rows"][row]
+        table_rows.append({"row": ROW_LABELS[row], "median_abs_rel_mu_error": pr["median_abs_rel_mu_error"],
+                           "coverage_90": pr["coverage_90"],
+                           **{shot: shots_out[row][shot]["success"] for shot in args.shots}})
+    timings["total_s"] = time.perf_counter() - t_start
+    return {"setting": {**setting, "rows": rows, "shots": list(args.shots), "ooc": args.ooc,
+                        "slide_surfaces": args.slide_surfaces,
+                        "success_from": "simulator stops (camera within 1 mm: bench pipeline)",
+                        "perception": "bulk swipes (policies.bulk), shipped MTCNN, one-or-two-swipe rule",
+                        "friction_map": str(map_path), "classifier": str(DEFAULT_CHECKPOINT)},
+            "table": table_rows, "perception": perception, "out_of_catalog": ooc_out, "shots": shots_out,
+            "surface_aware_slide": slide_out,
+            "results": {"reused": store.reused, "ran": store.ran, "out_dir": str(args.out_dir)},
+            "wall_s": {k: round(v, 1) for k, v in timings.items()}}
