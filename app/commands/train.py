@@ -51,7 +51,9 @@ def _train(args: argparse.Namespace) -> int:
                "epochs_run": clf.info["epochs_run"], "best_epoch": clf.info["best_epoch"],
                "n_fit": clf.info["n_fit"], "n_val": clf.info["n_val"], "temperature": clf.temperature,
                "val_ece_raw": clf.info.get("val_ece_raw"), "val_ece_calibrated": clf.info.get("val_ece_calibrated"),
-               "last": clf.info["history"][-1] if clf.info["history"] else None}
+               "last": clf.info["history"][-1] if clf.info["history"] else None,
+               "signal_model": clf.provenance["signal_model"],
+               "materials": {"fit": len(clf.provenance["fit"]), "validation": len(clf.provenance["validation"])}}
     if ctx.active:
         summary["distributed"] = {"world_size": ctx.world_size, "backend": ctx.backend}
     print(json.dumps(summary, indent=2))
