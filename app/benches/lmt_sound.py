@@ -39,7 +39,6 @@ HELP = "LMT108 real sound: known-material and leave-one-material-out, network (s
 DEFAULT_DATA = "../shared/data/lmt108-sound"
 BASELINES = ("mfcc-stats-centroid", "mfcc-stats-knn", "mfcc-stats-logreg")
 PROTOCOLS = ("known_texture", "known_category", "lomo")
-PRETRAIN_TAKES = (2, 5, None)  # None: all takes
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -57,7 +56,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--baselines-only", action="store_true", help="skip the network")
     parser.add_argument("--pretrain", action="store_true",
                         help="also: simulated-catalog pretraining + fine-tuning with 2, 5 and all takes (LOMO, seed 0)")
-    parser.add_argument("--pretrain-takes", type=int, default=5, help="simulated takes per catalog surface")
+    parser.add_argument("--sim-takes", type=int, default=5, help="--pretrain: simulated takes per catalog surface")
+    parser.add_argument("--finetune-takes", nargs="+", default=["2", "5", "all"],
+                        help="--pretrain: LMT108 takes per training material (default: 2 5 all)")
     parser.add_argument("--tiny", action="store_true", help="CI setting: config tiny, 2 seeds, 3 epochs")
     parser.add_argument("--progress", action="store_true", help="show progress bars")
 
@@ -236,16 +237,14 @@ def _pretrain_rows(args, recs, feats, base, store: _Store, data_key: str) -> dic
     """Simulation -> real: one pretrained checkpoint, fine-tuned per LOMO fold with 2, 5, all takes."""
     from perception.training import labels_of, train
 
-    ckpt = Path(args.results) / f"pretrained_sim_{_digest(base.to_dict(), args.pretrain_takes, args.tiny)}.pt"
+    ckpt = Path(args.results) / f"pretrained_sim_{_digest(base.to_dict(), args.sim_takes, args.tiny)}.pt"
     t0 = time.perf_counter()
     info: dict = {"checkpoint": str(ckpt)}
     if not ckpt.exists() or args.fresh:
         from policies.bulk import generate
-        from robots.sim.surfaces import catalog
-        surfaces = list(catalog().values())
-        if args.tiny:
-            surfaces = surfaces[::8]
-        sim = generate(surfaces, 2 if args.tiny else args.pretrain_takes, 4242, modalities=("sound",),
+        from robots.sim.surfaces import CATEGORIES, catalog, surfaces_of
+        surfaces = [surfaces_of(c)[0] for c in CATEGORIES] if args.tiny else list(catalog().values())
+        sim = generate(surfaces, 2 if args.tiny else args.sim_takes, 4242, modalities=("sound",),
                        progress=args.progress)
         rate = recs[0].signals["sound"].rate_hz
         if sim[0].signals["sound"].rate_hz != rate:
@@ -262,8 +261,8 @@ def _pretrain_rows(args, recs, feats, base, store: _Store, data_key: str) -> dic
     cfg = _protocol_config("lomo", base)
     labels = labels_of(recs, cfg.label)
     rows = {}
-    for takes in PRETRAIN_TAKES:
-        tag = "all" if takes is None else str(takes)
+    for tag in args.finetune_takes:
+        takes = None if tag == "all" else int(tag)
         splits = [_limit_takes(sp, recs, takes) for sp in _splits("lomo", recs)]
         for kind, init in (("scratch", None), ("pretrained", ckpt)):
             if init is None and takes is None:  # the LOMO protocol's own seed-0 folds

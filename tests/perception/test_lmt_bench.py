@@ -13,12 +13,10 @@ from app.cli import main
 RATE = 8000
 
 
-@pytest.fixture(scope="module")
-def lmt_folder(tmp_path_factory):
+def _write_lmt(folder, rate):
     """3 groups x 2 materials (one with a second patch, `Version2`) x 10 takes, a tone band per group."""
-    folder = tmp_path_factory.mktemp("lmt")
     rng = np.random.default_rng(0)
-    t = np.arange(int(0.5 * RATE)) / RATE
+    t = np.arange(int(0.5 * rate)) / rate
     for gi, group in enumerate(("G1", "G4", "G9")):
         g = "ABC"[gi]
         for mi, tex in enumerate((f"Alpha{g}", f"Beta{g}", f"Beta{g}Version2")):
@@ -26,9 +24,14 @@ def lmt_folder(tmp_path_factory):
                 f0 = 500 + 1100 * gi + 300 * mi
                 x = sum(np.sin(2 * np.pi * (f0 + 30 * j) * t + rng.uniform(0, 6.3)) for j in range(3)) / 3
                 x = x + 0.2 * rng.standard_normal(len(t))
-                wavfile.write(folder / f"{group}{tex}_Sound_Movement_train{k}.wav", RATE,
+                wavfile.write(folder / f"{group}{tex}_Sound_Movement_train{k}.wav", rate,
                               (x / np.abs(x).max() * 20000).astype(np.int16))
     return folder
+
+
+@pytest.fixture(scope="module")
+def lmt_folder(tmp_path_factory):
+    return _write_lmt(tmp_path_factory.mktemp("lmt"), RATE)
 
 
 def _bench_args(folder, results, **kw):
@@ -74,3 +77,23 @@ def test_evaluate_known_protocol_runs_on_an_lmt_folder_and_prints_baselines(lmt_
     metrics = json.loads((tmp_path / "ev" / "metrics.json").read_text())
     assert metrics["label"] == "surface" and len(metrics["classes"]) == 9
     assert sum(map(sum, metrics["confusion"])) == 18  # takes 9 and 10 of each texture
+
+
+def test_pretraining_on_the_simulated_catalog_then_fine_tuning_per_fold(tmp_path):
+    """Issue 17's simulation -> real rows, tiny: one pretrained checkpoint (8 categories) reused by
+    every fold; fine-tuning re-initialises the output layer for the folder's 3 groups."""
+    from app.benches import lmt_sound
+    (tmp_path / "lmt44").mkdir()
+    folder = _write_lmt(tmp_path / "lmt44", 44100)
+    args = _bench_args(folder, tmp_path / "runs", protocols=["lomo"], seeds=1, pretrain=True, finetune_takes=["2"])
+    out = lmt_sound.run(args)
+    pre = out["pretrain"]
+    assert pre["pretraining"]["sim_recordings"] == 16 and pre["pretraining"]["sim_materials"] == 8
+    rows = pre["lomo_accuracy_seed0"]
+    assert set(rows) == {"takes_2_scratch", "takes_2_pretrained"} and all(0 <= v <= 1 for v in rows.values())
+    import torch
+    ck = torch.load(pre["pretraining"]["checkpoint"], weights_only=False)
+    assert len(ck["classes"]) == 8 and ck["info"]["provenance"]["signal_model"] not in ("none", None)
+    # the fine-tuned folds trained on 2 takes of each training material
+    cell = json.loads(next((tmp_path / "runs").glob("pretrain__pretrained__takes2__*")).read_text())
+    assert len(cell["classes"]) == 3 and len(cell["test"]) in (10, 20)
