@@ -57,11 +57,16 @@ ROWS = ("class", "measured", "fused", "fused+probe", "oracle_class", "oracle_mu"
 ROW_LABELS = {"class": "class table (the seed's way)", "measured": "measured only", "fused": "fused",
               "fused+probe": "fused + probe", "oracle_class": "ORACLE true class (reads truth)",
               "oracle_mu": "ORACLE true mu (reads truth)"}
-#: Code whose change changes a stored result (with the classifier and the friction map).
-_CODE = ("perception/friction.py", "reasoning/fusion.py", "reasoning/belief.py", "reasoning/decision.py",
-         "reasoning/shots.py", "reasoning/physics.py", "policies/probe.py", "policies/perceived.py",
-         "policies/curling.py", "policies/bulk.py", "policies/signals.py", "robots/sim/surfaces.py",
-         "robots/sim/sensors.py", "robots/sim/world.py", "app/benches/physics.py")
+#: Code whose change changes a stored result, per kind of result (with the classifier, the
+#: friction map and the setting): a perceived surface, a probe, a shot trial or slide task.
+_PERCEPTION_CODE = ("perception/friction.py", "perception/features.py", "policies/perceived.py", "policies/bulk.py",
+                    "policies/signals.py", "robots/sim/surfaces.py", "robots/sim/sensors.py")
+_SHOT_CODE = ("reasoning/fusion.py", "reasoning/belief.py", "reasoning/decision.py", "reasoning/shots.py",
+              "reasoning/physics.py", "reasoning/properties.py", "reasoning/materials.toml", "policies/probe.py",
+              "policies/curling.py", "policies/outcome.py", "robots/sim/world.py", "robots/sim_ur5.py",
+              "robots/planning.py")
+#: Bump when this file changes how a kind of result is made (its seeds, its steps).
+_VERSION = {"perception": 1, "probe": 1, "trial": 2}
 _ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -106,20 +111,21 @@ class _Store:
         self.root, self.key, self.resume = root, key, resume
         self.reused = self.ran = 0
 
-    def get(self, rel: str, make):
+    def get(self, rel: str, make, kind: str = "trial"):
         from perception.atomic import write_bytes_atomically
 
         path = self.root / rel
+        key = self.key[kind]
         if self.resume and path.exists():
             try:
                 stored = json.loads(path.read_text())
-                if stored.get("key") == self.key:
+                if stored.get("key") == key:
                     self.reused += 1
                     return stored["result"]
             except (OSError, ValueError, KeyError):
                 pass
         result = make()
-        write_bytes_atomically(path, json.dumps({"key": self.key, "result": result}, default=float).encode())
+        write_bytes_atomically(path, json.dumps({"key": key, "result": result}, default=float).encode())
         self.ran += 1
         return result
 
@@ -203,8 +209,12 @@ def run(args: argparse.Namespace) -> dict:
         "perception" / "weights" / "friction_map.json"
     setting = {k: getattr(args, k) for k in ("per_category", "shot_trials", "slide_shots", "mode", "refine_mode",
                                              "seed", "ooc_seed")}
-    key = {"classifier_sha256": _sha_files([DEFAULT_CHECKPOINT]), "friction_map_sha256": _sha_files([map_path]),
-           "code_sha256": _sha_files([_ROOT / p for p in _CODE]), "setting": setting}
+    k_perc = {"classifier_sha256": _sha_files([DEFAULT_CHECKPOINT]), "seed": args.seed,
+              "code_sha256": _sha_files([_ROOT / p for p in _PERCEPTION_CODE]), "version": _VERSION["perception"]}
+    k_probe = {**k_perc, "friction_map_sha256": _sha_files([map_path]), "mode": args.mode,
+               "shot_code_sha256": _sha_files([_ROOT / p for p in _SHOT_CODE]), "version": _VERSION["probe"]}
+    key = {"perception": k_perc, "probe": k_probe,
+           "trial": {**k_probe, "setting": setting, "version": _VERSION["trial"]}}
     out_dir = Path(args.out_dir)
     if out_dir.exists() and any(out_dir.rglob("*.json")) and not (args.resume or args.fresh):
         raise ConfigError(f"{out_dir} holds results of an earlier run; pass --resume to reuse them (only the "
@@ -228,7 +238,7 @@ def run(args: argparse.Namespace) -> dict:
         return perceive_bulk([s], clf, seed=args.seed + 17 + 7919 * idx)[0].as_dict()
 
     t0 = time.perf_counter()
-    perceived = {s.name: store.get(f"perception/{s.name}.json", lambda idx=idx, s=s: perceive(idx, s))
+    perceived = {s.name: store.get(f"perception/{s.name}.json", lambda idx=idx, s=s: perceive(idx, s), "perception")
                  for idx, s in enumerate(pool + ooc)}
     timings["perception_s"] = time.perf_counter() - t0
 
@@ -247,7 +257,7 @@ def run(args: argparse.Namespace) -> dict:
     if not args.no_probe:
         t0 = time.perf_counter()
         for idx, s in enumerate(pool):
-            probes[s.name] = store.get(f"probe/{s.name}.json", lambda idx=idx, s=s: do_probe(idx, s))
+            probes[s.name] = store.get(f"probe/{s.name}.json", lambda idx=idx, s=s: do_probe(idx, s), "probe")
         timings["probes_s"] = time.perf_counter() - t0
 
     # ---- perception columns
@@ -300,9 +310,15 @@ def run(args: argparse.Namespace) -> dict:
             d = choose_release(shot, pf.belief, alpha=alpha, m_a_kg=m, m_b_kg=m, limits=limits, sheet=sheet,
                                target_m=target, sigma_m=noise.outcome_sigma_m(0.2))
             plan = d.plan
+            rec["refine"] = args.refine_mode
             if args.refine_mode != "none":
-                plan, _ = refine_release(plan, sheet, limits, alpha=alpha, m_a_kg=m, m_b_kg=m,
-                                         mu=pf.belief.mean, mode=args.refine_mode)
+                try:
+                    plan, _ = refine_release(plan, sheet, limits, alpha=alpha, m_a_kg=m, m_b_kg=m,
+                                             mu=pf.belief.mean, mode=args.refine_mode)
+                except InfeasibleShotError as exc:
+                    # the re-aimed speed crosses a limit (e.g. the clearance to b): the decision's
+                    # own plan is feasible and was chosen for P(success); shoot that one
+                    rec["refine"] = f"kept the decision's plan: {str(exc)[:160]}"
             out = execute_shot(plan, s.mu_kinetic, sheet, alpha=alpha, m_a_kg=m, m_b_kg=m, noise=noise,
                                seed=args.seed + 10_000 * (1 + SHOTS.index(shot)) + i, mode=args.mode, limits=limits)
             rec.update(success=bool(out.success), error_m=float(out.error_m), infeasible=None,
