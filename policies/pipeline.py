@@ -48,9 +48,6 @@ def stages_for(sensor: str) -> tuple[str, ...]:
     """The stage names of a sensor's pipeline, in order."""
     return FORCE_STAGES if sensor == "force" else STAGES
 
-#: Colours of the delivered block a and the target block b (as `policies.curling` builds them).
-BLOCK_COLORS = {"a": (0.1, 0.3, 0.9), "b": (0.8, 0.1, 0.1)}
-
 
 class StageError(CurlbotError):
     """A pipeline stage failed; `stage` names it, the message says why and what to do."""
@@ -145,12 +142,22 @@ def draw_surface(name, seed: int):
     return surfaces.draw_unseen(category, 1, MAIN_JOB_DRAW_SEED + int(seed))[0]
 
 
+def _innermost(classifier):
+    """The perception `Classifier` inside wrappers (a KerzelClassifier, a test's spy) that keep it
+    as `.clf`: it carries the provenance."""
+    for _ in range(4):
+        if getattr(classifier, "info", None) is not None or not hasattr(classifier, "clf"):
+            break
+        classifier = classifier.clf
+    return classifier
+
+
 def _met_in_training(classifier, surface) -> bool | None:
     """Whether `surface` (simulator truth: for the report only) is among the classifier's fitting
     or validation materials (its provenance); None when the checkpoint does not say."""
     from perception.provenance import overlap, provenance_of
 
-    prov = provenance_of(getattr(classifier, "clf", classifier))
+    prov = provenance_of(_innermost(classifier))
     if not (prov.get("fit") or prov.get("validation")):
         return None
     return bool(overlap(prov, [surface.name]))
@@ -228,7 +235,7 @@ def _same_signal_model(classifier, retrain: str, where: str = "(given object)"):
     from perception.provenance import check_signal_model, provenance_of
     from robots.sim.sensors import SIGNAL_MODEL_VERSION
 
-    inner = getattr(classifier, "clf", classifier)      # a KerzelClassifier wraps a perception Classifier
+    inner = _innermost(classifier)
     check_signal_model(provenance_of(inner), SIGNAL_MODEL_VERSION, where,
                        retrain_hint=f"retrain it on this simulator with: {retrain}")
     return classifier
@@ -416,7 +423,6 @@ def run_pipeline(config: PipelineConfig | None = None,
     from policies.curling import (NoiseModel, arm_limits_for, execute_shot, refine_release,
                                   sheet_for_world)
     from policies.force_sensing import SENSORS
-    from policies.outcome import lane_camera, measure_blocks
     from reasoning.decision import choose_release, mixture_belief
     from reasoning.properties import load_table
     from reasoning.shots import success as shot_success
@@ -477,42 +483,27 @@ def run_pipeline(config: PipelineConfig | None = None,
     report.sheet = sheet
 
     # ---------------------------------------------------------------- the shot and its outcome
-    seen: dict = {}
-
-    def observe(world, robot) -> None:
-        """Called by the shot once the blocks rest: the arm clears the view, the camera looks."""
-        t0 = time.perf_counter()
-        if robot is not None:      # lift clear of the blocks, then swing away from the lane
-            T = robot.tcp_pose()
-            T[2, 3] += 0.20
-            robot.move_linear(T, 0.3, 1.0)
-            q = np.array(robot.joints(), float)
-            q[0] -= np.pi / 2
-            robot.move_joints(q)
-        cam = lane_camera(world)
-        colors = {"a": BLOCK_COLORS["a"]} if cfg.shot == "slide" else BLOCK_COLORS
-        top_z = world.lane_top_z_m + world.config.block_size_m
-        seen.update(measure_blocks(world, cam, colors, top_z))
-        seen["_time_s"] = time.perf_counter() - t0
-
+    # measure=True: the release as the robot knows it (measured TCP) and the stops as the lane
+    # camera sees them come back as `out.observation`; the simulator's state is for `truth` only
     out = stage("shot", lambda: execute_shot(
         plan, surface.mu_kinetic, sheet, alpha=table.block_alpha, m_a_kg=table.block.mass_kg,
         m_b_kg=table.block.mass_kg, noise=noise, seed=cfg.seed, mode=cfg.mode, limits=limits,
-        record=cfg.record_track, observe=observe,
+        record=cfg.record_track, measure=True,
         on_frame=(lambda world: report.frames.append(world.render_camera("lane"))) if cfg.video else None))
     report.shot_outcome = out
 
     def measure():
-        if "a" not in seen:
+        seen = out.observation
+        if seen is None or not np.isfinite(seen.stop_a_m):
             raise CurlbotError("the camera did not observe the blocks after the shot")
-        sa = float(seen["a"][0])
-        sb = float(seen["b"][0]) if "b" in seen else float("nan")
+        sa, sb = float(seen.stop_a_m), float(seen.stop_b_m)
         ok = bool(shot_success(cfg.shot, sa, sb, sheet, target, 0.01))
-        ref = target if cfg.shot == "slide" else (sheet.tee_m if cfg.shot == "raise" else None)
-        err = (sa - ref) if cfg.shot == "slide" else ((sb - ref) if ref is not None else out.error_m)
+        ref = target if cfg.shot == "slide" else (sheet.tee_m if cfg.shot == "raise" else sheet.house_exit_m)
+        err = (sa - ref) if cfg.shot == "slide" else (sb - ref)
         report.outcome = {"stop_a_m": sa, "stop_b_m": sb, "error_m": float(err), "success": ok,
                           "measured_by": "lane camera (fiducials + colour)", "mode": out.mode,
-                          "release_x_m": out.release_x_m, "release_v_mps": out.release_v_mps}
+                          "release_x_m": seen.release_x_m, "release_v_mps": seen.release_v_mps,
+                          "release_from": seen.release_from}
         report.truth = {"stop_a_m": out.stop_a_m, "stop_b_m": out.stop_b_m, "error_m": out.error_m,
                         "success": out.success,
                         "camera_error_mm": float(1e3 * np.nanmax(np.abs(

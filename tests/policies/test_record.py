@@ -75,8 +75,11 @@ def test_recorded_swipe_has_the_commanded_speed_and_force_and_the_surface_fricti
     # Appendix A: 0.25 m/s, held at the 39,000-count threshold (1 N)
     assert rep.speed_mps == pytest.approx(0.25, rel=0.05)
     assert rep.normal_force_n == pytest.approx(1.0, rel=0.10)
-    # PyBullet's measured friction over normal is the patch's mu ...
-    assert rep.friction_ratio == pytest.approx(surface.mu_kinetic, rel=0.05)
+    # PyBullet's measured friction over normal is the PAD's mu on the patch (its own pairing,
+    # signal model 2), not the curling block's ...
+    pad_mu = surface.pad_mu_ratio * surface.mu_kinetic
+    assert rep.friction_ratio == pytest.approx(pad_mu, rel=0.05)
+    assert abs(rep.friction_ratio - surface.mu_kinetic) > 0.2 * surface.mu_kinetic
     # ... and the descent stopped on the patch top (z = 10 mm) within 1 mm
     assert rep.contact_z_m == pytest.approx(cell.world.patch_top_z_m, abs=1e-3)
     # the sound pass stopped at that height: it touches with about the same force
@@ -88,7 +91,8 @@ def test_recorded_swipe_has_the_commanded_speed_and_force_and_the_surface_fricti
     normal, friction = rec.signals["normal"].data, rec.signals["friction"].data
     sliding = normal > 0.5
     assert np.median(normal[sliding]) == pytest.approx(1.0, rel=0.10)
-    assert np.median(friction[sliding] / normal[sliding]) == pytest.approx(surface.mu_kinetic, rel=0.15)
+    # the XELA's ratio: the pad's mu through this swipe's calibration error (5 % gain per axis)
+    assert np.median(friction[sliding] / normal[sliding]) == pytest.approx(pad_mu, rel=0.2)
     assert rec.extra["xela_normal_counts_max"] > 39000
     assert np.std(rec.signals["sound"].data) > 0
     # and it goes into the dataset format
