@@ -295,6 +295,25 @@ def run(args: argparse.Namespace) -> dict:
         ooc_out["per_kind"][kind] = {"n": f["n"], "detected": f["out_of_catalog_flagged"],
                                      "median_abs_rel_mu_error": f["median_abs_rel_mu_error"],
                                      "coverage_90": f["coverage_90"]}
+    if not args.no_probe:
+        # the probe on the out-of-catalog materials too: it measures the block whatever the class
+        probed = []
+        for j, (s, (kind, mu, pf)) in enumerate(zip(ooc, ooc_items)):
+            def ooc_probe(j=j, s=s, pf=pf) -> dict:
+                try:
+                    _, res = probe_slide(pf, s.mu_kinetic, sheet=sheet, limits=limits, noise=noise,
+                                         seed=args.ooc_seed + 50_000 + j, mode=args.mode, alpha=alpha, m_kg=m,
+                                         calibration=fmap.probe)
+                    return res.as_dict()
+                except InfeasibleShotError as exc:
+                    return {"infeasible": str(exc)[:200]}
+            r = store.get(f"probe_ooc/{s.name}.json", ooc_probe, "probe")
+            if "infeasible" not in r:
+                probed.append((kind, mu, pf.with_probe(r["release_v_mps"], r["distance_m"], r["sigma_m"], r["bias_m"])))
+        pfig = _perception_figures(probed)
+        for kind, f in pfig["per_category"].items():
+            ooc_out["per_kind"][kind].update({"probed": f["n"], "probe_median_abs_rel_mu_error": f["median_abs_rel_mu_error"],
+                                              "probe_coverage_90": f["coverage_90"]})
 
     # ---- shots: every row the same surfaces and seeds
     t0 = time.perf_counter()
