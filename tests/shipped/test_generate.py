@@ -26,8 +26,10 @@ def test_generate_writes_a_valid_dataset_of_catalog_and_drawn_materials(tmp_path
     for r in ds.recordings:
         assert r.source == "bulk"
         # pressed at the policy's 1.0 N = the XELA threshold: the flag says whether the taxel
-        # crossed 39,000 counts while sliding; a take pressed a little lighter still touches
-        assert r.contact == (r.extra["xela_normal_counts_max"] >= 39000)
+        # read a touch (38,500 counts, half the threshold's rise), so a take pressed a little
+        # lighter, or read low by this swipe's calibration error, still counts as touching
+        assert r.contact == (r.extra["xela_normal_counts_max"] > 38500)
+        assert r.contact
         # the paper's swipe: 0.3 m at 0.25 m/s with 1.2 m/s^2 ramps lasts 1.41 s (speed +-5 % per take)
         assert r.signals["sound"].duration_s == pytest.approx(1.41, abs=0.15)
         assert 0.3 <= r.force_n <= 2.0  # pressed to ~1 N (+-15 % per take, height and tilt errors)
