@@ -33,15 +33,15 @@ from typing import Callable
 
 import numpy as np
 
-from reasoning.errors import ConfigError, CurlbotError
+from reasoning.errors import ConfigError, CurlbotError, InfeasibleShotError
 
 __all__ = ["PipelineConfig", "PipelineReport", "StageError", "STAGES", "FORCE_STAGES", "stages_for",
            "draw_surface", "run_pipeline"]
 
-STAGES = ("cell", "locate+grasp", "swipe", "classify", "put back", "physics", "shot", "measure")
+STAGES = ("cell", "locate+grasp", "swipe", "classify", "put back", "probe", "physics", "shot", "measure")
 #: The force-sensor branch: the classifier is loaded and checked first (a wrong checkpoint is
 #: refused before anything moves), then the arm explores instead of swiping with the tool.
-FORCE_STAGES = ("classifier", "cell", "explore", "classify", "physics", "shot", "measure")
+FORCE_STAGES = ("classifier", "cell", "explore", "classify", "probe", "physics", "shot", "measure")
 
 
 def stages_for(sensor: str) -> tuple[str, ...]:
@@ -79,6 +79,13 @@ class PipelineConfig:
     target_distance_m: float = 0.20
     min_confidence: float = 0.6
     max_swipes: int = 2
+    #: what the friction belief is built from (`reasoning.fusion.FRICTION_SOURCES`): "class" (the
+    #: seed's table on the class probabilities), "measured" (the swipe's friction map alone) or
+    #: "fused" (the class prior x the swipe's likelihood; default). issue 15
+    friction: str = "fused"
+    #: a probe slide of block a on the lane (the lane camera's stop) before the shot (`policies.probe`)
+    probe: bool = True
+    friction_map_path: str | None = None  #: default: perception/weights/friction_map.json
     calibration_path: str | None = None
     classifier_path: str | None = None
     #: an already loaded classifier (benches, tests): used instead of loading `classifier_path`
@@ -105,6 +112,7 @@ class PipelineReport:
     plan: dict = field(default_factory=dict)
     outcome: dict = field(default_factory=dict)
     truth: dict = field(default_factory=dict)
+    probe: dict = field(default_factory=dict)
     timings_s: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
     shot_outcome: object = field(default=None, repr=False)   # policies.curling.ShotOutcome
@@ -245,6 +253,7 @@ def _perceive_xela(cfg: PipelineConfig, report: PipelineReport, stage: _Stages, 
                    cleanup: Callable[[], None]) -> tuple[list, np.ndarray]:
     """Camera -> grasp the XELA-Sound tool -> swipe(s) -> MTCNN -> put the tool back."""
     from perception.shipped import load_default_classifier
+    from perception.friction import log_friction_ratio
     from policies.cell import SimCell, apply_surface, sim_site
     from policies.force_sensing import check_classifier_for, checkpoint_kind
     from policies.locate import place_tool
@@ -293,6 +302,7 @@ def _perceive_xela(cfg: PipelineConfig, report: PipelineReport, stage: _Stages, 
     rec_cfg = RecordConfig(modalities=tuple(classifier.modalities))
     site0 = sim_site(cell.world, cell.robot)
     swipes: list[dict] = []
+    recordings: list = []
 
     def sense(k: int):
         site = SwipeSite(start_xy_m=(site0.start_xy_m[0], site0.start_xy_m[1] + 0.08 * k),
@@ -311,6 +321,7 @@ def _perceive_xela(cfg: PipelineConfig, report: PipelineReport, stage: _Stages, 
         rec, rep = stage("swipe", swipe)
         swipes.append({"speed_mps": rep.speed_mps, "normal_force_n": rep.normal_force_n,
                        "friction_ratio": rep.friction_ratio})
+        recordings.append(rec)
         return rec
 
     probs_all = _sense_until_confident(stage, classifier, cfg, notes, sense,
@@ -325,6 +336,8 @@ def _perceive_xela(cfg: PipelineConfig, report: PipelineReport, stage: _Stages, 
         "correct": classes[top] == surface.category, "swipes": swipes,
         "material_in_training": _met_in_training(classifier, surface),
         "model": "(given object)" if cfg.classifier is not None else str(classifier_path_of(cfg)),
+        # the swipes the classification used: their mean log friction ratio feeds the friction map
+        "log_friction_ratio": log_friction_ratio(recordings[:len(probs_all)]),
     }
 
     stage("put back", lambda: place_tool(cell.robot, grasp.T_base_pad))
@@ -423,7 +436,7 @@ def run_pipeline(config: PipelineConfig | None = None,
     from policies.curling import (NoiseModel, arm_limits_for, execute_shot, refine_release,
                                   sheet_for_world)
     from policies.force_sensing import SENSORS
-    from reasoning.decision import choose_release, mixture_belief
+    from reasoning.decision import choose_release
     from reasoning.properties import load_table
     from reasoning.shots import success as shot_success
 
@@ -456,23 +469,67 @@ def run_pipeline(config: PipelineConfig | None = None,
         return report
     surface = state["surface"]
 
+    # ---------------------------------------------------------------- perceived friction and probe
+    # issue 15: the belief the decision uses is built from what the robot perceived (the class
+    # probabilities and the swipes' friction ratio through the friction map, `--friction`), then
+    # a probe slide of block a measured by the lane camera. The surface's true mu goes to the
+    # executor of the probe only (the simulated lane), never into a plan or an update.
+    def perceive_friction():
+        from perception.friction import FrictionMap
+        from policies.perceived import pipeline_friction
+        from robots.sim.sensors import SIGNAL_MODEL_VERSION
+
+        fmap = None
+        if cfg.friction != "class" or cfg.probe:
+            fmap = FrictionMap.load(cfg.friction_map_path, signal_model=SIGNAL_MODEL_VERSION)
+        pf = pipeline_friction(cfg.friction, classes, probs, report.perception.get("log_friction_ratio"),
+                               sensor=cfg.sensor, table=table, friction_map=fmap, notes=notes)
+        return pf, fmap
+
+    probed: dict = {}
+    if cfg.probe:
+        def probe():
+            from policies.probe import probe_slide
+
+            pf, fmap = perceive_friction()
+            sheet = sheet_for_world(block_size_m=table.block.size_m)
+            after, res = probe_slide(pf, surface.mu_kinetic, sheet=sheet, limits=arm_limits_for(),
+                                     noise=NoiseModel() if cfg.noise else NoiseModel.off(),
+                                     seed=cfg.seed * 1009 + 7, mode=cfg.mode, alpha=table.block_alpha,
+                                     m_kg=table.block.mass_kg, calibration=fmap.probe if fmap else None)
+            report.probe = res.as_dict()
+            return after
+
+        probed["pf"] = stage("probe", probe)
+
     # ---------------------------------------------------------------- physics and decision
     def decide():
         sheet = sheet_for_world(block_size_m=table.block.size_m)
         limits = arm_limits_for()
         noise = NoiseModel() if cfg.noise else NoiseModel.off()
-        belief = mixture_belief(dict(zip(classes, probs)), table)
+        pf = probed["pf"] if cfg.probe else perceive_friction()[0]
+        belief = pf.belief
         target = sheet.start_m + cfg.target_distance_m if cfg.shot == "slide" else None
         decision = choose_release(cfg.shot, belief, alpha=table.block_alpha, m_a_kg=table.block.mass_kg,
                                   m_b_kg=table.block.mass_kg, limits=limits, sheet=sheet,
                                   target_m=target, sigma_m=noise.outcome_sigma_m(0.2))
         plan, rollouts = decision.plan, []
         if cfg.refine:
-            plan, rollouts = refine_release(plan, sheet, limits, alpha=table.block_alpha,
-                                            m_a_kg=table.block.mass_kg, m_b_kg=table.block.mass_kg,
-                                            mode=cfg.mode)
+            try:
+                plan, rollouts = refine_release(plan, sheet, limits, alpha=table.block_alpha,
+                                                m_a_kg=table.block.mass_kg, m_b_kg=table.block.mass_kg,
+                                                mode=cfg.mode)
+            except InfeasibleShotError as exc:
+                # the re-aimed speed crosses a limit (e.g. the clearance to b); the decision's own
+                # plan is feasible and was chosen for P(success): shoot that one, and say so
+                notes.append(f"refinement kept the decision's plan: {exc}")
+        lo, hi = pf.interval(0.9)
         report.physics = {"mu_mean": float(belief.mean), "mu_std": float(belief.std),
-                          "alpha": float(table.block_alpha), "from": "class mixture of the probabilities"}
+                          "mu_median": float(belief.median), "interval_90": [lo, hi],
+                          "alpha": float(table.block_alpha), "friction_source": cfg.friction,
+                          "from": pf.used, "out_of_catalog": pf.out_of_catalog,
+                          "out_of_catalog_score": pf.out_of_catalog_score,
+                          "mu_class_table": pf.mu_class, "probe": bool(cfg.probe)}
         report.plan = {"x_r_m": plan.x_r_m, "v_r_mps": plan.v_r_mps, "t_release_s": plan.t_release_s,
                        "analytic_v_r_mps": decision.plan.v_r_mps, "refined": cfg.refine,
                        "p_success": decision.p_success, "interval_m": list(decision.interval_m),

@@ -78,6 +78,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="one JSON file per finished trial goes here (default runs/bench_pipeline)")
     parser.add_argument("--resume", action="store_true",
                         help="reuse the finished trials in --out-dir; run only the missing ones")
+    parser.add_argument("--friction", choices=["class", "measured", "fused"], default="fused",
+                        help="the main job's friction belief (default fused: class prior x the swipe's "
+                             "measured friction; class: the seed's table)")
+    parser.add_argument("--no-probe", action="store_true", help="the main job without its probe slide")
     parser.add_argument("--fresh", action="store_true",
                         help="rerun every trial, overwriting the files in --out-dir")
 
@@ -274,7 +278,7 @@ def _classifier(sensor: str):
     return load_default_classifier()
 
 
-def run_trial(trial: Trial, sensor: str, classifier) -> dict:
+def run_trial(trial: Trial, sensor: str, classifier, friction: str = "fused", probe: bool = True) -> dict:
     """Run one trial of the main job; the JSON-ready record of what it did (simulation truth
     only in the columns that say so)."""
     from policies.pipeline import PipelineConfig, StageError, run_pipeline
@@ -283,7 +287,7 @@ def run_trial(trial: Trial, sensor: str, classifier) -> dict:
     t0 = time.perf_counter()
     try:
         rep = run_pipeline(PipelineConfig(shot=trial.shot, sensor=sensor, surface=surface, seed=trial.seed,
-                                          classifier=classifier))
+                                          classifier=classifier, friction=friction, probe=probe))
     except StageError as exc:
         return {"status": "failed", "stage": exc.stage, "error": str(exc), "category": trial.category,
                 "surface": surface.name, "mu_true": float(surface.mu_kinetic),
@@ -298,6 +302,7 @@ def run_trial(trial: Trial, sensor: str, classifier) -> dict:
         "correct": bool(rep.perception["correct"]),
         "recordings": len(rep.perception.get("swipes", rep.perception.get("explorations", []))),
         "mu_belief": rep.physics["mu_mean"], "mu_belief_std": rep.physics["mu_std"],
+        "friction_used": rep.physics.get("from"), "out_of_catalog": bool(rep.physics.get("out_of_catalog")),
         "p_success_predicted": float(rep.plan["p_success"]), "interval_m": [float(lo), float(hi)],
         "measured_stop_m": float(stop), "in_interval": bool(lo <= stop <= hi),
         "error_m": float(rep.outcome["error_m"]), "success": bool(rep.success),
@@ -365,7 +370,7 @@ def run(args: argparse.Namespace) -> dict:
     for sensor in sensors:
         classifier = _classifier(sensor)
         trained = training_materials(classifier, sensor)
-        fp = fingerprint(sensor)
+        fp = {**fingerprint(sensor), "friction": args.friction, "probe": not args.no_probe}
         records: dict[tuple, list] = {}
         excluded: dict[tuple, list] = {}
         reused = ran = 0
@@ -381,7 +386,7 @@ def run(args: argparse.Namespace) -> dict:
             path, key = _trial_path(out_dir, sensor, t), _key(t, sensor, fp)
             result = _load(path, key) if args.resume else None
             if result is None:
-                result = run_trial(t, sensor, classifier)
+                result = run_trial(t, sensor, classifier, args.friction, not args.no_probe)
                 if t.kind == "trained":
                     result["in_training"] = overlap is not None
                 _write(path, key, result)
@@ -402,7 +407,8 @@ def run(args: argparse.Namespace) -> dict:
             "stop inside the decision's 5-95 % interval. Classifiers: the shipped ones (xela: "
             "perception/weights/mtcnn_sim_sfn.pt, force: perception/weights/kerzel_sim_force.pt).")
     config = {"trials": args.trials, "trained_trials": args.trained_trials, "shots": shots, "seed": args.seed,
-              "sensor": args.sensor, "out_dir": str(out_dir),
+              "sensor": args.sensor, "out_dir": str(out_dir), "friction": args.friction,
+              "probe": not args.no_probe,
               "seed_rule": f"seed + {SHOT_STRIDE} * shot index {list(SHOT_ORDER)} "
                            f"(+ {TRAINED_OFFSET} for trained) + trial index",
               "run": meta}

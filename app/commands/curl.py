@@ -39,6 +39,10 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--materials", metavar="TOML",
                         help="material property table (default reasoning/materials.toml)")
     parser.add_argument("--seed", type=int, default=0, help="surface draw and noise seed (default 0)")
+    parser.add_argument("--friction", choices=["class", "measured", "fused"], default="fused",
+                        help="what the friction belief is built from: class (the seed's table on the class "
+                             "probabilities), measured (the swipe's friction map alone), fused (the class "
+                             "prior x the swipe's likelihood; default). docs/curling.md, 'Perceived friction'")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
 
 
@@ -70,6 +74,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="slide: target distance from the grasp point [m] (default 0.20)")
     parser.add_argument("--analytic", action="store_true",
                         help="use the analytic release as is (default: refined by simulated rollouts)")
+    parser.add_argument("--no-probe", action="store_true",
+                        help="main job: skip the probe slide (block a slid ~0.1 m on the lane, its stop seen by "
+                             "the lane camera, folded into the friction belief before the shot)")
     real = parser.add_argument_group("real robot (ur_rtde; not yet run on hardware)")
     real.add_argument("--robot", choices=["sim", "ur5"], default="sim",
                       help="sim: PyBullet stands in (default); ur5: a real UR5 through ur_rtde")
@@ -125,7 +132,8 @@ def run_main_job(args: argparse.Namespace) -> int:
                          noise=not args.no_noise, refine=not args.analytic, mode=args.mode,
                          target_distance_m=args.target_distance, min_confidence=args.min_confidence,
                          calibration_path=args.calibration, classifier_path=args.classifier,
-                         materials_path=args.materials, video=bool(args.video))
+                         materials_path=args.materials, video=bool(args.video),
+                         friction=args.friction, probe=not args.no_probe)
     t0 = time.perf_counter()
 
     started: set[str] = set()
@@ -169,7 +177,15 @@ def _print_main(d: dict) -> None:
         how = f"{len(pr['swipes'])} swipe(s), MTCNN"
     print(f"perceived: {pr['predicted']} p={pr['probability']:.2f} "
           f"({'correct' if pr['correct'] else 'WRONG'}; {how}; model {pr['model']})")
-    print(f"friction used: mu {ph['mu_mean']:.3f} +- {ph['mu_std']:.3f} (alpha {ph['alpha']:.2f})")
+    lo, hi = ph.get("interval_90", (float("nan"), float("nan")))
+    print(f"friction used ({ph.get('friction_source', 'class')}: {ph['from']}): mu {ph['mu_mean']:.3f} "
+          f"+- {ph['mu_std']:.3f}, 90 % [{lo:.3f}, {hi:.3f}] (class table alone: "
+          f"{ph.get('mu_class_table', float('nan')):.3f}; alpha {ph['alpha']:.2f})"
+          + ("; OUT OF CATALOG" if ph.get("out_of_catalog") else ""))
+    pb = d.get("probe") or {}
+    if pb:
+        print(f"probe: slid {pb['distance_m'] * 1e3:.1f} mm from a release at {pb['release_v_mps']:.3f} m/s "
+              f"(lane camera; reads mu {pb['mu_point']:.3f}), {pb['wall_s']:.1f} s")
     print(f"plan: release at x_r = {pl['x_r_m']:.4f} m with v_r = {pl['v_r_mps']:.4f} m/s "
           f"(analytic {pl['analytic_v_r_mps']:.4f}); predicted P(success) {pl['p_success']:.2f}, "
           f"[{pl['interval_m'][0]:.3f}, {pl['interval_m'][1]:.3f}] m")

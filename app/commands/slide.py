@@ -2,7 +2,8 @@
 
 K slides to the same target on a surface the robot does not know. The first shot uses only the
 prior: by default the perceived one (the main job's perception stages: camera, grasp, swipe,
-shipped MTCNN -> the class mixture of the probabilities), or a flat mixture over the 8 classes
+shipped MTCNN -> with `--friction fused`, the default, the class prior x the swipe's measured
+friction; `class`: the class mixture of the probabilities; `measured`: the friction map alone), or a flat mixture over the 8 classes
 (--prior flat), or --material CLASS's friction. After each shot the overhead lane camera
 measures where the block stopped, and that slide (from the release point and speed the robot
 knows: its measured TCP at the release with --mode arm, the commanded release with --mode
@@ -57,9 +58,16 @@ def run(args: argparse.Namespace) -> int:
         rep = run_pipeline(PipelineConfig(shot="slide", surface=surface, seed=args.seed,
                                           materials_path=args.materials, perceive_only=True))
         perceived = rep.perception
-        prior = mixture_belief(perceived["probabilities"], table)
+        from policies.perceived import pipeline_friction
+
+        pf = pipeline_friction(args.friction, list(perceived["probabilities"]),
+                               list(perceived["probabilities"].values()), perceived.get("log_friction_ratio"),
+                               sensor="xela", table=table, notes=rep.notes)
+        prior = pf.belief
+        lo, hi = pf.interval(0.9)
         prior_name = (f"perceived: {perceived['predicted']} p={perceived['probability']:.2f} "
-                      "(class mixture of the MTCNN probabilities)")
+                      f"({args.friction}: {pf.used}), mu {prior.median:.3f} 90 % [{lo:.3f}, {hi:.3f}]"
+                      + (" OUT OF CATALOG" if pf.out_of_catalog else ""))
     sheet = sheet_for_world(block_size_m=table.block.size_m)
     target = sheet.check_target(sheet.start_m + args.target_distance)
     steps = surface_aware_slides(

@@ -65,15 +65,21 @@ def test_force_branch_runs_end_to_end_and_the_lane_camera_measures_the_shot(run_
         assert e["samples"] == 300 and e["pre_slide_force_n"] == pytest.approx(0.625, rel=0.10)
     p = np.array(list(pr["probabilities"].values()))
     assert sorted(pr["probabilities"]) == list(CATEGORIES) and p.sum() == pytest.approx(1.0, abs=1e-5)
-    # the SAME physics stage: the friction used is the probabilities' class mixture
-    table = load_table()
-    mu = sum(pr["probabilities"][c] * table.get(c).mu_mean for c in CATEGORIES)
-    assert rep.physics["mu_mean"] == pytest.approx(mu, rel=1e-6)
+    # the SAME physics stage: the friction used is the probabilities' class mixture (no friction
+    # map for this sensor's dome), updated by the probe slide the lane camera measured (issue 15)
+    from reasoning.fusion import perceived_friction
+
+    pf = perceived_friction("class", pr["probabilities"], None, None, load_table())
+    pb = rep.probe
+    pf = pf.with_probe(pb["release_v_mps"], pb["distance_m"], pb["sigma_m"], pb["bias_m"])
+    assert rep.physics["mu_mean"] == pytest.approx(pf.belief.mean, rel=1e-6)
+    assert rep.physics["from"] == "class table (no friction map for this sensor) + probe"
     # the shot happened and the overhead camera saw where the blocks stopped
     assert rep.outcome["measured_by"].startswith("lane camera")
     assert rep.truth["camera_error_mm"] < 3.0
     sheet = rep.sheet
-    assert rep.outcome["stop_b_m"] > sheet.b_start_m + 0.05      # a was delivered and knocked b on
+    # a was delivered and knocked b on (a raise onto the tee moves b 0.04 m from the house edge)
+    assert rep.outcome["stop_b_m"] > sheet.b_start_m + 0.02
     assert rep.outcome["stop_a_m"] < rep.outcome["stop_b_m"]
     assert rep.outcome["success"] == (abs(rep.outcome["stop_b_m"] - sheet.tee_m) <= sheet.raise_tolerance_m)
 

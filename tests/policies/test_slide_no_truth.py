@@ -118,7 +118,7 @@ def test_pipeline_decides_the_same_whatever_truth_the_report_is_given(monkeypatc
     _spy_executor(monkeypatch, calls, real.mu_kinetic)
     spied = run_pipeline(PipelineConfig(surface=fake, **cfg))
 
-    assert len(calls) == 1
+    assert len(calls) == 2                  # the probe slide (issue 15) and the shot, both spied
     assert spied.perception["probabilities"] == plain.perception["probabilities"]
     assert spied.perception["swipes"] == plain.perception["swipes"]
     assert spied.physics == plain.physics and spied.plan == plain.plan
