@@ -40,6 +40,12 @@ def friction_ratio(recording: Recording, min_fraction: float = 0.5, min_normal_n
     `min_normal_n` [N] (drops the touch-down and lift-off). Raises `RecordingError` naming the
     recording when it has no friction/normal channels or never touched.
     """
+    fr, fn = _pressed(recording, min_fraction, min_normal_n)
+    return float(fr.sum() / fn.sum())
+
+
+def _pressed(recording: Recording, min_fraction: float, min_normal_n: float) -> tuple[np.ndarray, np.ndarray]:
+    """(friction, normal) [N] on the pressed samples (`friction_ratio`'s definition)."""
     for mod in ("friction", "normal"):
         if mod not in recording.signals:
             raise RecordingError(f"recording {recording.name}: no {mod!r} channel; the friction ratio needs "
@@ -53,7 +59,7 @@ def friction_ratio(recording: Recording, min_fraction: float = 0.5, min_normal_n
         raise RecordingError(f"recording {recording.name}: the normal force never exceeds {min_normal_n} N; "
                              "expected a swipe in contact")
     pressed = fn > min_fraction * float(np.median(fn[touching]))
-    return float(fr[pressed].sum() / fn[pressed].sum())
+    return fr[pressed], fn[pressed]
 
 
 # ------------------------------------------------------------------ the friction map (issue 15)
@@ -76,15 +82,8 @@ def log_friction_ratio(recordings: Sequence[Recording]) -> float:
 def slip_index(recording: Recording, min_fraction: float = 0.5, min_normal_n: float = 0.1) -> float:
     """Stick-slip statistic of the friction channel [-]: the standard deviation of the
     sample-to-sample change of friction/normal on the pressed samples, over its mean."""
-    fn = np.asarray(recording.signals["normal"].data, dtype=float)
-    fr = np.asarray(recording.signals["friction"].data, dtype=float)
-    n = min(len(fn), len(fr))
-    fn, fr = fn[:n], fr[:n]
-    touching = fn > min_normal_n
-    if not np.any(touching):
-        raise RecordingError(f"recording {recording.name}: never in contact; no slip index")
-    pressed = fn > min_fraction * float(np.median(fn[touching]))
-    q = fr[pressed] / fn[pressed]
+    fr, fn = _pressed(recording, min_fraction, min_normal_n)
+    q = fr / fn
     if q.size < 3:
         raise RecordingError(f"recording {recording.name}: {q.size} pressed samples; the slip index needs 3")
     return float(np.std(np.diff(q)) / max(abs(float(np.mean(q))), 1e-9))
