@@ -232,7 +232,7 @@ def _sense_until_confident(stage, classifier, cfg: PipelineConfig, notes: list, 
         probs = np.mean(probs_all, axis=0)
         if probs.max() >= cfg.min_confidence or k + 1 == cfg.max_swipes:
             break
-        notes.append(f"low confidence ({probs.max():.3f} < {cfg.min_confidence:.2f}) after {what} {k + 1}: {again}")
+        notes.append(f"low confidence ({probs.max():.4f} < {cfg.min_confidence:.2f}) after {what} {k + 1}: {again}")
     return probs_all
 
 
