@@ -84,7 +84,7 @@ def test_ur_rtdes_runtime_errors_become_robot_unreachable_errors():
 
 def test_curl_dry_run_against_no_robot_prints_one_line_and_exits_2(capsys):
     if _port_open(RTDE_PORT):
-        pytest.skip("something listens on 127.0.0.1:30004 here")
+        pytest.skip("a process (a URSim or a real controller tunnel) listens on 127.0.0.1:30004, so no refused connection can be provoked; the wrapping of ur_rtde's error is tested apart (test_ur_rtdes_runtime_errors_become_robot_unreachable_errors)")
     assert main(["curl", "--robot", "ur5", "--host", "127.0.0.1", "--dry-run"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "Traceback" not in err[0]
