@@ -11,6 +11,9 @@ from perception.grid import GridError, make_cells, run_grid
 
 from cluster_grid import PAIRS, SEEDS, build_work, tables
 
+#: every test here shares a fixture that trains or spawns workers for tens of seconds
+pytestmark = pytest.mark.slow
+
 
 def test_a_failed_cell_is_the_only_one_rerun_and_the_tables_match(grid_recordings, reference, tmp_path, monkeypatch):
     _, ref_cells, ref_tables = reference

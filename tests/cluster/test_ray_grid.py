@@ -39,6 +39,7 @@ def _cell_workers() -> list[int]:
     return out
 
 
+@pytest.mark.slow
 def test_a_worker_killed_mid_grid_is_replaced_and_the_tables_equal_the_local_run(grid_recordings, ray_cluster,
                                                                                   tmp_path):
     assert ray_cluster["NodeManagerAddress"] == "127.0.0.1"

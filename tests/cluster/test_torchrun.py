@@ -15,6 +15,9 @@ from perception.dataset import write_dataset
 from perception.distributed import DistContext, rank_batch_size, shard
 from perception.training import CONFIG_DIR, Classifier
 
+#: every test here shares a fixture that trains or spawns workers for tens of seconds
+pytestmark = pytest.mark.slow
+
 
 def _free_port() -> int:
     with socket.socket() as s:

@@ -7,6 +7,9 @@ from perception import kerzel_experiments as K
 from app.force_data import generate
 from robots.sim.kerzel import kerzel_surfaces
 
+#: every test here shares a fixture that trains or spawns workers for tens of seconds
+pytestmark = pytest.mark.slow
+
 # two materials per compliance rating, with different textures (Table I IDs)
 IDS = ["3", "14", "5", "9", "8", "10"]
 

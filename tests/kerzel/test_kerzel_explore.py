@@ -58,6 +58,7 @@ def test_parallel_generation_gives_the_same_explorations_as_one_process():
             np.testing.assert_array_equal(a.signals[m].data, b.signals[m].data)
 
 
+@pytest.mark.slow
 def test_fifty_explorations_with_feedback_vary_less_than_fifty_without():
     s = K.kerzel_surfaces(["3"])[0]  # ID-3, smooth hard plastic, as in Fig. 3
     with_fb = np.stack([r.signals["force_norm"].data for r in FD.generate([s], 50, 0, procedure="lateral",
@@ -106,6 +107,7 @@ def _pose_above(world, robot, dz):
     return T
 
 
+@pytest.mark.slow
 def test_arm_pressure_hep_orders_low_medium_high_and_agrees_with_the_bulk_path(arm):
     world, robot, probe = arm
     comp = {}
@@ -119,6 +121,7 @@ def test_arm_pressure_hep_orders_low_medium_high_and_agrees_with_the_bulk_path(a
     assert comp["low"] > comp["medium"] > comp["high"]
 
 
+@pytest.mark.slow
 def test_arm_lateral_hep_holds_the_pre_slide_force_and_agrees_with_the_bulk_path(arm):
     world, robot, probe = arm
     s = K.kerzel_surfaces(["3"])[0]

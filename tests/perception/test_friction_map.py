@@ -35,6 +35,7 @@ def _samples(n_per_class=25, sigma=0.2, seed=0, with_probs=True):
     return out
 
 
+@pytest.mark.slow
 def test_fit_recovers_the_forward_model_and_its_spread():
     model, report = fit_friction_map(_samples(), CLASSES, seed=1)
     for c in CLASSES:

@@ -44,6 +44,7 @@ def _bench_args(folder, results, **kw):
     return args
 
 
+@pytest.mark.slow
 def test_tiny_bench_scores_network_and_every_baseline_on_each_protocol_and_resumes(lmt_folder, tmp_path):
     from app.benches import lmt_sound
     out = lmt_sound.run(_bench_args(lmt_folder, tmp_path / "runs"))
@@ -79,6 +80,7 @@ def test_evaluate_known_protocol_runs_on_an_lmt_folder_and_prints_baselines(lmt_
     assert sum(map(sum, metrics["confusion"])) == 18  # takes 9 and 10 of each texture
 
 
+@pytest.mark.slow
 def test_pretraining_on_the_simulated_catalog_then_fine_tuning_per_fold(tmp_path):
     """Issue 17's simulation -> real rows, tiny: one pretrained checkpoint (8 categories) reused by
     every fold; fine-tuning re-initialises the output layer for the folder's 3 groups."""

@@ -4,6 +4,7 @@ and --resume reuses every stored result (identical figures, nothing rerun)."""
 from __future__ import annotations
 
 import json
+import pytest
 
 from app.cli import main
 from robots.sim.surfaces import CATEGORIES
@@ -13,6 +14,7 @@ def _args(tmp_path, *extra):
     return ["bench", "physics", "--tiny", "--shots", "raise", "--out-dir", str(tmp_path), "--json", *extra]
 
 
+@pytest.mark.slow
 def test_tiny_bench_rows_counts_and_resume(tmp_path, capsys):
     assert main(_args(tmp_path)) == 0
     first = json.loads(capsys.readouterr().out)

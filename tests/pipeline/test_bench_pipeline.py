@@ -83,6 +83,7 @@ def test_a_trial_on_training_material_is_refused_before_it_runs(tmp_path, monkey
     assert row["excluded"][0]["surface"] == first.surface and "training" in row["excluded"][0]["why"]
 
 
+@pytest.mark.slow
 def test_tiny_setting_json_shape_per_category_counts_and_resume_runs_only_the_missing(tmp_path, monkeypatch, capsys):
     import policies.pipeline as pl
 

@@ -66,6 +66,7 @@ def test_a_swipe_that_loses_contact_is_a_swipe_stage_error():
     assert exc.value.stage == "swipe" and _closed(worlds[0])
 
 
+@pytest.mark.slow
 def test_a_sensor_returning_nan_is_refused_before_classification(monkeypatch):
     import robots.sim.synthesis as synthesis
 
@@ -84,6 +85,7 @@ def test_a_sensor_returning_nan_is_refused_before_classification(monkeypatch):
     assert _closed(worlds[0])
 
 
+@pytest.mark.slow
 def test_an_infeasible_shot_is_refused_in_physics_before_the_arm_moves():
     # a slide of 1.1 m needs about 3 m/s on any catalog friction: above the arm's 1.5 m/s
     _, worlds, run = _run(shot="slide", target_distance_m=1.1, surface="particleboard")
@@ -93,6 +95,7 @@ def test_an_infeasible_shot_is_refused_in_physics_before_the_arm_moves():
     assert "speed" in str(exc.value)
 
 
+@pytest.mark.slow
 def test_low_confidence_swipes_again_and_says_so():
     cfg, _, run = _run(shot="takeout", surface="particleboard", min_confidence=0.999)
     report = run()

@@ -21,6 +21,7 @@ def classifier():
     return load_default_classifier()
 
 
+@pytest.mark.slow
 def test_the_fused_belief_is_rebuilt_from_the_observations_alone(classifier):
     rep = run_sim_pipeline(PipelineConfig(shot="raise", seed=3, classifier=classifier))
     ph, pr, pb = rep.physics, rep.perception, rep.probe
@@ -36,6 +37,7 @@ def test_the_fused_belief_is_rebuilt_from_the_observations_alone(classifier):
     assert lo < ph["mu_median"] < hi
 
 
+@pytest.mark.slow
 def test_class_source_without_probe_is_the_seed_table(classifier):
     rep = run_sim_pipeline(PipelineConfig(shot="raise", seed=3, classifier=classifier, friction="class", probe=False))
     assert rep.physics["from"] == "class table" and "probe" not in rep.timings_s and not rep.probe

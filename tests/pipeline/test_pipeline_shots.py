@@ -43,6 +43,7 @@ def classifier():
     return load_default_classifier()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("surface", AT_MEAN + AWAY)
 @pytest.mark.parametrize("shot", ["slide", "raise", "takeout"])
 def test_each_shot_stops_inside_the_interval_its_decision_predicted(shot, surface, classifier):
@@ -65,6 +66,7 @@ def test_each_shot_stops_inside_the_interval_its_decision_predicted(shot, surfac
             assert report.success, report.as_dict()
 
 
+@pytest.mark.slow
 def test_same_seed_same_outcome_bit_for_bit():
     a = run_sim_pipeline(PipelineConfig(shot="raise", surface="pvc_board", seed=7))
     b = run_sim_pipeline(PipelineConfig(shot="raise", surface="pvc_board", seed=7))
@@ -72,6 +74,7 @@ def test_same_seed_same_outcome_bit_for_bit():
     assert a.truth == b.truth and a.outcome == b.outcome
 
 
+@pytest.mark.slow
 def test_surface_aware_slide_starts_from_the_perceived_prior(capsys):
     import json
 

@@ -9,6 +9,7 @@ import argparse
 import json
 
 import numpy as np
+import pytest
 
 from app.benches import curling as bench
 from app.cli import main
@@ -38,6 +39,7 @@ def test_bins_of_the_distance_from_the_class_mean():
     assert bench._bin_of(1.2, bench.Z_BINS) == 2
 
 
+@pytest.mark.slow
 def test_tiny_setting_json_shape(capsys):
     assert main(["bench", "curling", "--surfaces", "pvc_board", "--trials", "1", "--mode", "block",
                  "--drawn-per-category", "1", "--json"]) == 0

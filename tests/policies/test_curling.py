@@ -51,6 +51,7 @@ def test_arm_executed_plan_reproduces_its_own_target_without_noise(shot):
     assert stop == pytest.approx(planned, abs=0.005)
 
 
+@pytest.mark.slow
 def test_refinement_closes_the_arm_mode_gap():
     plan = solve_release("slide", 0.35, sheet=SHEET, limits=LIMITS, target_m=0.48)
     before = execute_shot(plan, 0.35, SHEET, noise=NoiseModel.off(), mode="arm").error_m
@@ -93,6 +94,7 @@ def test_the_arm_planner_names_the_joint_speed_limit():
         execute_shot(plan, 0.9, SHEET, noise=NoiseModel.off(), mode="arm", limits=fast)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mu_true", [0.22, 0.30, 0.60])
 def test_surface_aware_slide_error_falls_from_shot_1_to_shot_3(mu_true):
     # Unknown surface: a flat prior over the 8 classes (mean mu ~0.39). Noise on.

@@ -49,6 +49,7 @@ def run_a(tiny):
                                        classifier_path=str(tiny)))
 
 
+@pytest.mark.slow
 def test_force_branch_runs_end_to_end_and_the_lane_camera_measures_the_shot(run_a, tiny):
     rep = run_a
     pr = rep.perception
@@ -85,6 +86,7 @@ def test_force_branch_runs_end_to_end_and_the_lane_camera_measures_the_shot(run_
     assert rep.outcome["success"] == (abs(rep.outcome["stop_b_m"] - sheet.tee_m) <= sheet.raise_tolerance_m)
 
 
+@pytest.mark.slow
 def test_same_seed_same_outcome(run_a, tiny):
     b = run_sim_pipeline(PipelineConfig(shot="raise", sensor="force", surface=SURFACE, seed=SEED,
                                     classifier_path=str(tiny)))
@@ -93,6 +95,7 @@ def test_same_seed_same_outcome(run_a, tiny):
     assert b.plan == run_a.plan and b.outcome == run_a.outcome
 
 
+@pytest.mark.slow
 def test_the_classifier_gets_blind_recordings_from_the_arm_procedures(tiny):
     spy = Spy(KerzelClassifier.load(tiny))
     rep = run_sim_pipeline(PipelineConfig(shot="raise", sensor="force", surface="cork_board", seed=3,
@@ -128,6 +131,7 @@ def test_an_mtcnn_checkpoint_with_the_force_sensor_is_refused_naming_both(capsys
     assert "mtcnn" in err and "Kerzel" in err and "--sensor force" in err
 
 
+@pytest.mark.slow
 def test_a_kerzel_checkpoint_with_the_xela_tool_is_refused_before_the_cell(tiny):
     stages = []
     with pytest.raises(StageError, match="Kerzel network.*--sensor xela.*MTCNN") as exc:
@@ -152,6 +156,7 @@ def _closed(world) -> bool:
     return not p.isConnected(physicsClientId=world.client) or world._closed
 
 
+@pytest.mark.slow
 def test_a_sample_out_of_reach_of_the_pressure_hep_is_an_explore_stage_error(tiny):
     import pybullet as p
 
@@ -169,6 +174,7 @@ def test_a_sample_out_of_reach_of_the_pressure_hep_is_an_explore_stage_error(tin
     assert exc.value.stage == "explore" and _closed(worlds[0])
 
 
+@pytest.mark.slow
 def test_a_force_sensor_returning_nan_is_refused_before_classification(tiny, monkeypatch):
     import robots.sim.force_probe as E
 

@@ -31,6 +31,7 @@ def _locate(world, cal, frames=1):
     return locate_tool(world.render, cal, geometry_of(world), frames=frames)
 
 
+@pytest.mark.slow
 def test_calibration_from_rendered_board_views_recovers_pybullet_intrinsics_and_camera_pose(cell):
     world, _, cal = cell
     rep = calibration_report(cal, world.camera_K, world.T_world_cam)
@@ -42,6 +43,7 @@ def test_calibration_from_rendered_board_views_recovers_pybullet_intrinsics_and_
     assert rep["views_used"] >= 10 and rep["rms_px"] < 1.0
 
 
+@pytest.mark.slow
 def test_calibration_file_is_refused_when_the_camera_changed(sim, cell, tmp_path):
     world, _, cal = cell
     path = cal.save(tmp_path / "cam.json")
@@ -56,6 +58,7 @@ def test_calibration_file_is_refused_when_the_camera_changed(sim, cell, tmp_path
         CameraCalibration.load(tmp_path / "missing.json")
 
 
+@pytest.mark.slow
 def test_tool_found_within_3mm_and_2deg_at_20_random_placements_and_grasped_every_time(cell):
     world, robot, cal = cell
     cfg = GraspConfig(q_view_rad=VIEW_CLEAR_Q)
@@ -103,6 +106,7 @@ def test_tipped_over_tool_is_an_implausible_pose(cell):
     place_tool_in_world(world, 0.30, 0.0, 0.0)
 
 
+@pytest.mark.slow
 def test_a_missed_grasp_is_seen_from_the_gripper_and_retried_once(cell):
     world, robot, cal = cell
     place_tool_in_world(world, 0.30, 0.05, 0.3)

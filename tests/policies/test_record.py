@@ -63,6 +63,7 @@ def test_threshold_is_39000_counts_through_the_xela_calibration_or_given_in_newt
         RecordConfig(threshold_n=12.0, force_limit_n=10.0).validated()
 
 
+@pytest.mark.slow
 def test_recorded_swipe_has_the_commanded_speed_and_force_and_the_surface_friction(held, tmp_path):
     cell = held
     surface = get_surface(SURFACE)
@@ -108,6 +109,7 @@ def test_no_contact_within_the_expected_depth_stops_retracts_and_says_so(held):
     assert cell.robot.held == cell.world.tool_id
 
 
+@pytest.mark.slow
 def test_force_overshoot_stops_at_once_and_retracts(held):
     cell = held
     site = sim_site(cell.world, cell.robot)
@@ -156,6 +158,7 @@ def test_interrupted_session_keeps_every_finished_swipe(tmp_path):
     assert swapped == ["particleboard", "cork_board"]
 
 
+@pytest.mark.slow
 def test_the_same_swipe_policy_drives_rtde_ur5_with_the_expected_calls():
     model = load_ur5()
     arm = FakeUR(Kinematics(model), model.q_home, surface_z_m=0.05, mu=0.4)
@@ -178,6 +181,7 @@ def test_the_same_swipe_policy_drives_rtde_ur5_with_the_expected_calls():
     assert rep.contact_z_m == pytest.approx(0.05, abs=1e-3)
 
 
+@pytest.mark.slow
 def test_record_command_writes_a_dataset_with_one_recording_per_swipe(tmp_path, capsys):
     with SimCell.build(SimCellConfig(seed=0)) as c:
         cal = _truth_calibration(c).save(tmp_path / "cam.json")

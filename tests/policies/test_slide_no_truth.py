@@ -55,6 +55,7 @@ def _decisions(steps) -> list[tuple]:
              s.mu_std_after) for s in steps]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode,refine", [("block", True), ("arm", False)])
 def test_slide_task_decides_only_from_the_camera_and_the_robots_own_release(mode, refine):
     kw = dict(setup=SETUP, seed=4, model=lane_model(mode) if refine else None)
@@ -111,6 +112,7 @@ class SealedCell:
         return self._inner.truth()
 
 
+@pytest.mark.slow
 def test_pipeline_talks_to_the_cell_only_and_opens_truth_after_the_last_stage():
     from policies.pipeline import STAGES, PipelineConfig, run_pipeline
 
@@ -137,6 +139,7 @@ def test_pipeline_talks_to_the_cell_only_and_opens_truth_after_the_last_stage():
                                               "source": "simulation truth"}
 
 
+@pytest.mark.slow
 def test_pipeline_recordings_carry_no_label(monkeypatch):
     """What crosses the seam names no material: the swipes' recordings say "lane", no category."""
     import policies.pipeline as P

@@ -26,6 +26,7 @@ def _swipe(cell):
                             force_n=c.contact_threshold_n)
 
 
+@pytest.mark.slow
 def test_a_swipe_s_streams_are_cropped_to_its_window_on_the_one_clock(tmp_path):
     with fake_cell(tmp_path) as fk:
         with fk.connect() as cell:
@@ -115,6 +116,7 @@ def test_the_controller_s_slider_and_a_missing_latency_refuse_a_shot_before_movi
             assert not set(fk.arm.names()) & MOTION_CALLS
 
 
+@pytest.mark.slow
 def test_reduced_speed_caps_every_motion_and_refuses_shots(tmp_path):
     with fake_cell(tmp_path, reduced=True) as fk:
         with fk.connect(devices=("gripper", "cameras")) as cell:

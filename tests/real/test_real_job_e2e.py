@@ -74,6 +74,7 @@ def _motions(arm):
     return [n for n in arm.names() if n in MOTION_CALLS]
 
 
+@pytest.mark.slow
 def test_the_real_job_runs_every_stage_on_the_fakes_and_saves_the_swipe(tmp_path, rendered, capsys):
     from perception.dataset import read_dataset
 
@@ -111,6 +112,7 @@ def test_the_real_job_runs_every_stage_on_the_fakes_and_saves_the_swipe(tmp_path
     assert f"outcome (lane camera): a at {A_XY[0]:.2f}" in printed.out
 
 
+@pytest.mark.slow
 def test_nothing_moves_and_no_device_opens_without_confirmation(tmp_path, rendered):
     with _cell(tmp_path, rendered) as fk:
         with pytest.raises(CurlbotError, match="not confirmed \\(answer 'n'\\); nothing was moved"):
@@ -119,6 +121,7 @@ def test_nothing_moves_and_no_device_opens_without_confirmation(tmp_path, render
         assert fk.gripper.state.commands == [] and fk.xela.connections == 0   # not even activated
 
 
+@pytest.mark.slow
 def test_what_would_fail_after_moving_is_refused_before(tmp_path, rendered):
     """The shipped classifier (a simulated signal model), the simulated friction map (the probe,
     --friction fused) and the controller's slider are refused before the first motion."""
@@ -135,6 +138,7 @@ def test_what_would_fail_after_moving_is_refused_before(tmp_path, rendered):
         assert fk.gripper.state.commands == []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fault", ["error", "ctrl-c"])
 def test_a_fault_in_the_shot_stops_the_arm_and_keeps_the_recording(tmp_path, rendered, fault):
     from perception.dataset import read_dataset

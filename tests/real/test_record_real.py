@@ -21,6 +21,7 @@ def _args(cell, out, **kw):
     return argparse.Namespace(**base)
 
 
+@pytest.mark.slow
 def test_real_swipes_of_a_labelled_surface_are_appended_to_the_dataset(tmp_path, capsys):
     from app.commands.record import _run_real
     from perception.dataset import read_dataset
@@ -41,6 +42,7 @@ def test_real_swipes_of_a_labelled_surface_are_appended_to_the_dataset(tmp_path,
     assert names[-2:] == ["speedStop", "stopScript"]
 
 
+@pytest.mark.slow
 def test_record_refuses_without_confirmation_or_label(tmp_path):
     from app.commands.record import _run_real, parse_label
 
@@ -56,6 +58,7 @@ def test_record_refuses_without_confirmation_or_label(tmp_path):
         parse_label("felt:")
 
 
+@pytest.mark.slow
 def test_a_fault_in_the_second_swipe_stops_the_arm_and_keeps_the_first(tmp_path):
     from app.commands.record import _run_real
     from perception.dataset import read_dataset

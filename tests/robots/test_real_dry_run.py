@@ -38,6 +38,7 @@ def _fake_factory(made):
     return make
 
 
+@pytest.mark.slow
 def test_dry_run_checks_every_motion_and_moves_nothing(capsys):
     made = []
     assert run_real(_args(), make_robot=_fake_factory(made)) == 0
@@ -58,6 +59,7 @@ def test_dry_run_refuses_an_unreachable_swipe_and_names_the_motion(tmp_path, cap
     assert not {c[0] for c in made[0].calls} & MOTION_CALLS
 
 
+@pytest.mark.slow
 def test_without_dry_run_the_plan_is_printed_and_nothing_moves_unconfirmed(capsys, monkeypatch):
     import io
 

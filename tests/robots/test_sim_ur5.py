@@ -54,6 +54,7 @@ def test_swipe_stays_on_the_line_and_holds_the_paper_speed(tool_arm):
     assert not log.in_contact and np.isnan(log.press_n).all()
 
 
+@pytest.mark.slow
 def test_force_held_swipe_presses_at_the_commanded_force_and_feels_friction(tool_arm):
     world, robot = tool_arm
     T0 = _swipe_start(world, robot, 0.01)
@@ -199,6 +200,7 @@ def _shot(seed):
         return traj, k, res, x_release, world.body_state(block).position_m.copy()
 
 
+@pytest.mark.slow
 def test_timed_release_lets_go_at_the_planned_point_with_the_gripper_speed_and_same_seed_same_shot():
     traj, k, res, x_release, x_stop = _shot(seed=5)
     assert res.index == k and res.time_s == pytest.approx(traj.t_s[k], abs=1e-3)

@@ -98,6 +98,7 @@ def test_missing_or_foreign_checkpoint_says_how_to_rebuild(tmp_path):
         load_default_classifier(bad)
 
 
+@pytest.mark.slow
 def test_recognises_unseen_materials_well_above_chance(clf, unseen_recordings, unseen_probabilities):
     P = unseen_probabilities
     y = np.array([clf.classes.index(r.category) for r in unseen_recordings])

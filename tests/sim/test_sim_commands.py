@@ -1,11 +1,13 @@
 """`curlbot plot-surface` and the separability measure of `curlbot bench sensors`."""
 
 import numpy as np
+import pytest
 
 from app.benches.sensors import lomo_nearest_centroid, train_test_nearest_centroid
 from app.cli import main
 
 
+@pytest.mark.slow
 def test_plot_surface_writes_a_png_and_refuses_unknown_names(tmp_path, capsys):
     out = tmp_path / "pvc.png"
     assert main(["plot-surface", "pvc_board", "--out", str(out), "--seed", "1"]) == 0

@@ -86,11 +86,15 @@ def test_paper_width_parameter_counts_and_flops_grow_with_width():
     assert count_flops(lstm, {"sound": torch.randn(1, 100, 80)}) > 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_training_loop_learns_a_tiny_set(name, tiny_recordings):
     """Three categories with distinct tones: near 100 % on the training recordings after a short run."""
     feats, params = CASES[name]
-    cfg = TrainConfig(model=name, model_params=params, modalities=["sound"], features=feats, epochs=20, lr=3e-3,
+    # the ResNet-18 image models learn slower: at 20 epochs they reach 0.67-1.0 by seed (seeds 0-2,
+    # measured), at 40 every seed reaches >= 0.94; the 1-D models are there at 20
+    epochs = 40 if name in ("spec", "melspec") else 20
+    cfg = TrainConfig(model=name, model_params=params, modalities=["sound"], features=feats, epochs=epochs, lr=3e-3,
                       batch_size=6, patience=None, val_fraction=0.0, val_split="random", crop_frames=20, seed=0)
     clf = train(tiny_recordings, cfg, val_idx=[], progress=False, calibrate=False)
     f = compute_features(tiny_recordings, ["sound"], feats)

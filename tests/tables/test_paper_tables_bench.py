@@ -8,6 +8,9 @@ import pytest
 from app.benches import paper_tables as bench
 from perception.paper_tables import PAPER, TABLES, TOLERANCE_PCT, load_grid, pattern_notes
 
+#: every test here shares a fixture that trains or spawns workers for tens of seconds
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def tiny_result(tmp_path_factory):
