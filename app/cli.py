@@ -41,15 +41,25 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run `curlbot ARGV`; the exit code: 0 done, 2 a bad input (one line on stderr naming it,
+    no traceback), 130 interrupted."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:        # argparse refused a value (its message names the flag) or --help
+        return exc.code if isinstance(exc.code, int) else 2
+    name = " ".join(str(n) for n in (args.command, getattr(args, "action", None), getattr(args, "bench", None)) if n)
     try:
         result = args.func(args)
     except CurlbotError as exc:
-        print(f"curlbot {args.command}: error: {exc}", file=sys.stderr)
+        print(f"curlbot {name}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:           # a file the system refused (permissions, disk full, ...): not a bug
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"curlbot {name}: error: {exc.strerror or exc}{where}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"curlbot {args.command}: interrupted", file=sys.stderr)
+        print(f"curlbot {name}: interrupted", file=sys.stderr)
         return 130
     return int(result or 0)
 

@@ -269,6 +269,5 @@ def evaluate_force_classifier(clf, seed: int = 7, bulk_repeats: int = 2, unseen_
 
 
 def write_metadata(info: dict, path: str | Path = DEFAULT_FORCE_METADATA) -> Path:
-    path = Path(path)
-    path.write_text(json.dumps(info, indent=2, default=float) + "\n")
-    return path
+    from perception.atomic import CHECKPOINT_METADATA, write_text_atomically
+    return write_text_atomically(path, json.dumps(info, indent=2, default=float) + "\n", CHECKPOINT_METADATA)

@@ -27,7 +27,7 @@ from typing import Sequence
 import cv2
 import numpy as np
 
-from perception.atomic import write_bytes_atomically
+from perception.atomic import CAMERA_CALIBRATION, write_bytes_atomically
 from reasoning.errors import CurlbotError
 
 __all__ = [
@@ -395,7 +395,8 @@ class CameraCalibration:
     notes: dict = field(default_factory=dict)
 
     def save(self, path: str | os.PathLike) -> Path:
-        """Write atomically (a crash mid-write leaves any previous file intact)."""
+        """Write atomically (a crash mid-write leaves any previous file intact); a file at `path`
+        that is not a calibration is refused (`perception.atomic.check_replaceable`)."""
         path = Path(path)
         doc = {
             "format": CALIBRATION_FORMAT,
@@ -405,7 +406,7 @@ class CameraCalibration:
             "T_base_cam": np.asarray(self.T_base_cam).tolist(), "rms_px": self.rms_px,
             "notes": self.notes,
         }
-        return write_bytes_atomically(path, json.dumps(doc, indent=2).encode())
+        return write_bytes_atomically(path, json.dumps(doc, indent=2).encode(), CAMERA_CALIBRATION)
 
     @classmethod
     def load(cls, path: str | os.PathLike, expect: CameraIntrinsics | None = None,

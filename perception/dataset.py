@@ -30,7 +30,7 @@ from typing import Iterable, Sequence
 import h5py
 import numpy as np
 
-from perception.atomic import write_atomically
+from perception.atomic import HDF5_DATASET, check_replaceable, write_atomically
 from perception.recording import Recording, RecordingError, Signal
 
 __all__ = [
@@ -147,7 +147,7 @@ def _atomic_write(path: Path, fill, copy_from: Path | None = None) -> None:
             fill(f)
             f.flush()
 
-    write_atomically(path, write)
+    write_atomically(path, write, HDF5_DATASET)
 
 
 def _validate_all(recordings: Sequence[Recording], min_samples: int, where: str) -> None:
@@ -182,8 +182,8 @@ def write_dataset(path: str | os.PathLike, recordings: Sequence[Recording], min_
 
 def append_recordings(path: str | os.PathLike, recordings: Sequence[Recording]) -> Path:
     """Append to an existing dataset (or create it); the old file stays intact until the new one is complete."""
-    path = Path(path)
-    if not path.exists():
+    path = check_replaceable(path, HDF5_DATASET)
+    if not path.exists() or path.stat().st_size == 0:
         return write_dataset(path, recordings)
     recordings = list(recordings)
     header = _read_header(path)

@@ -180,11 +180,11 @@ def plot_confusion(confusion: Sequence[Sequence[int]], classes: Sequence[str], p
     ax.set_ylabel("true")
     ax.set_title(title)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    from perception.atomic import save_figure_png
+    try:
+        return save_figure_png(fig, path)
+    finally:
+        plt.close(fig)
 
 
 def cross_validate(recordings: Sequence[Recording], config: TrainConfig, splits: Sequence[Split],

@@ -269,9 +269,10 @@ class FrictionMap:
                 "provenance": self.provenance, "report": self.report}
 
     def save(self, path: str | os.PathLike) -> Path:
-        from perception.atomic import write_bytes_atomically
+        from perception.atomic import FRICTION_MAP, write_bytes_atomically
 
-        out = write_bytes_atomically(path, (json.dumps(self.to_json(), indent=1, default=float) + "\n").encode())
+        out = write_bytes_atomically(path, (json.dumps(self.to_json(), indent=1, default=float) + "\n").encode(),
+                                     FRICTION_MAP)
         os.chmod(out, 0o644)          # a shipped file, readable like the checkpoints beside it
         return out
 

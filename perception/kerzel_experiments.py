@@ -503,11 +503,11 @@ def plot_fig5(summary: dict, path: str | os.PathLike) -> Path:
     ax.legend(loc="lower left", fontsize=8)
     ax.set_title("Kerzel network on the simulated catalog (bars: mean +- std over runs)")
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    from perception.atomic import save_figure_png
+    try:
+        return save_figure_png(fig, path)
+    finally:
+        plt.close(fig)
 
 
 def plot_fig3(with_feedback: Sequence[Recording], without: Sequence[Recording], path: str | os.PathLike,
@@ -530,8 +530,8 @@ def plot_fig3(with_feedback: Sequence[Recording], without: Sequence[Recording], 
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    from perception.atomic import save_figure_png
+    try:
+        return save_figure_png(fig, path)
+    finally:
+        plt.close(fig)

@@ -37,7 +37,7 @@ import torch.nn as nn
 from tqdm import tqdm
 
 from perception import augmentation, distributed, models
-from perception.atomic import write_atomically
+from perception.atomic import TORCH_CHECKPOINT, write_atomically
 from perception.dataset import Dataset
 from perception.early_stopping import EarlyStopping, make_scheduler, step_scheduler
 from perception.errors import CheckpointError
@@ -372,7 +372,7 @@ def check_checkpoint(ckpt: dict, where: str, classes: Sequence[str] | None = Non
 
 
 def _atomic_save(obj: dict, path: Path) -> Path:
-    return write_atomically(path, lambda tmp: torch.save(obj, tmp))
+    return write_atomically(path, lambda tmp: torch.save(obj, tmp), TORCH_CHECKPOINT)
 
 
 def _to_device(xb: dict[str, torch.Tensor], lengths: dict[str, torch.Tensor] | None, dev: torch.device):

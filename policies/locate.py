@@ -228,8 +228,12 @@ def calibrate_cell(cell, plan: CalibrationPlan | None = None, progress: bool = F
 def ensure_calibration(cell, notes: list | None = None, path=None) -> CameraCalibration:
     """The cell's camera calibration from its one store (`path`, default `cell.calibration_path`),
     checked against the camera's nominal settings. Missing or stale: a simulated cell calibrates
-    now and saves it (said in `notes`); a real one refuses, naming the file and the command."""
+    now and saves it (said in `notes`); a real one refuses, naming the file and the command. A
+    file there that is not a curlbot calibration at all is never replaced: refused
+    (`OutputFileError`) before the arm moves."""
     from pathlib import Path
+
+    from perception.atomic import CAMERA_CALIBRATION, check_replaceable
 
     path = Path(path or cell.calibration_path)
     try:
@@ -238,6 +242,7 @@ def ensure_calibration(cell, notes: list | None = None, path=None) -> CameraCali
         if not getattr(cell, "can_self_calibrate", True):
             raise CalibrationError(f"{exc} (looked in {path}); calibrate this cell first: "
                                    "curlbot calibrate --robot ur5 --cell FILE") from exc
+        check_replaceable(path, CAMERA_CALIBRATION)
         if notes is not None:
             notes.append(f"camera calibration: {exc}; calibrated now in simulation and saved to {path}")
         cal = calibrate_cell(cell)

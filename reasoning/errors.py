@@ -11,6 +11,7 @@ __all__ = [
     "CurlbotError",
     "ConfigError",
     "InfeasibleShotError",
+    "OutputFileError",
     "UnknownNameError",
 ]
 
@@ -36,3 +37,8 @@ class UnknownNameError(CurlbotError, KeyError):
 
 class InfeasibleShotError(CurlbotError):
     """A shot cannot be executed within the arm's limits; names the binding limit."""
+
+
+class OutputFileError(CurlbotError):
+    """An output path names something curlbot must not replace (a file of another format, a
+    folder where a file is expected, a file where a folder is expected)."""

@@ -15,7 +15,5 @@ def test_every_command_has_help(capsys):
 
 
 def test_unknown_command_is_refused(capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(["no-such-command"])
-    assert exc.value.code == 2
+    assert main(["no-such-command"]) == 2
     assert "invalid choice" in capsys.readouterr().err

@@ -40,6 +40,8 @@ from dataclasses import asdict
 import numpy as np
 from tqdm import tqdm
 
+from app.argtypes import nonneg_int, positive_float, positive_int
+
 NAME = "curling"
 HELP = ("curling shots, class given: >= 60 drawn surfaces across the classes' friction ranges (error vs "
         "|mu - class mean|) beside the class-mean surfaces pvc_board and particleboard")
@@ -52,23 +54,23 @@ Z_BINS = (0.0, 0.5, 1.0, 1.5, 2.0)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--trials", type=int, default=30, help="shots per cell (default 30)")
+    parser.add_argument("--trials", type=positive_int, default=30, help="shots per cell (default 30)")
     parser.add_argument("--mode", choices=["arm", "block"], default="arm",
                         help="arm: the SimUR5 delivers every shot (default); block: release state given")
     parser.add_argument("--surfaces", default="pvc_board,particleboard",
                         help="the class-mean reference rows: comma-separated catalog surface names "
                              "(default pvc_board,particleboard; '' for none)")
-    parser.add_argument("--drawn-per-category", type=int, default=8,
+    parser.add_argument("--drawn-per-category", type=nonneg_int, default=8,
                         help="drawn surfaces per class, spread over its friction range (default 8: 64 in all)")
-    parser.add_argument("--drawn-shots", type=int, default=1,
+    parser.add_argument("--drawn-shots", type=positive_int, default=1,
                         help="shots of each type (slide, raise, takeout) per drawn surface (default 1)")
     parser.add_argument("--drawn-mode", choices=["arm", "block"], default="block",
                         help="delivery of the drawn-surface shots (default block)")
-    parser.add_argument("--drawn-seed", type=int, default=30_000,
+    parser.add_argument("--drawn-seed", type=nonneg_int, default=30_000,
                         help="draw_unseen seed of the drawn surfaces (default 30000)")
-    parser.add_argument("--target-distance", type=float, default=0.20,
+    parser.add_argument("--target-distance", type=positive_float, default=0.20,
                         help="slide target from the grasp point [m] (default 0.20)")
-    parser.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    parser.add_argument("--seed", type=nonneg_int, default=0, help="noise seed (default 0)")
 
 
 def _wrong_class(correct: str, table) -> str:

@@ -20,6 +20,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from app.argtypes import output_dir, positive_int
+
 NAME = "grid"
 HELP = "wall time of a small experiment grid: local in order vs a local Ray cluster (2 workers), same tables"
 
@@ -28,11 +30,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--grid", default="paper_tables_ci", help="grid name or .toml (default: %(default)s)")
     parser.add_argument("--tables", nargs="+", default=["table2", "table3"],
                         choices=["table2", "table3", "table4", "table5"], help="tables of the grid (default: %(default)s)")
-    parser.add_argument("--epochs", type=int, default=3, help="epochs per cell (default: %(default)s; the CI grid has 1)")
-    parser.add_argument("--workers", type=int, default=2, help="CPUs of the private Ray cluster (default: %(default)s)")
+    parser.add_argument("--epochs", type=positive_int, default=3, help="epochs per cell (default: %(default)s; the CI grid has 1)")
+    parser.add_argument("--workers", type=positive_int, default=2, help="CPUs of the private Ray cluster (default: %(default)s)")
     parser.add_argument("--ray", default="local", metavar="ADDRESS",
                         help="'local' (a private cluster on 127.0.0.1, default), 'auto' or HOST:PORT of a running one")
-    parser.add_argument("--exp-dir", default=None, help="parent of the two experiment directories (default: a temp dir)")
+    parser.add_argument("--exp-dir", type=output_dir(), default=None, help="parent of the two experiment directories (default: a temp dir)")
     parser.add_argument("--progress", action="store_true", help="show progress bars")
 
 

@@ -20,6 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
+from app.argtypes import nonneg_int, output_file, positive_int
+from perception.atomic import PNG
+
 NAME = "kerzel"
 HELP = "Kerzel's three experiments (properties, materials, materials + noise) vs the paper's Fig. 5"
 
@@ -27,19 +30,19 @@ HELP = "Kerzel's three experiments (properties, materials, materials + noise) vs
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", default="kerzel_fast",
                         help="kerzel_fast (early stopping, default), kerzel (the paper's 400 epochs) or a .toml")
-    parser.add_argument("--materials", type=int, default=32, help="first N Table I materials (default 32)")
-    parser.add_argument("--explorations", type=int, default=100, help="explorations per material (default 100)")
-    parser.add_argument("--runs", type=int, default=None, help="random splits (default: the config's, 10)")
-    parser.add_argument("--epochs", type=int, default=None, help="override the config's (maximum) epochs")
+    parser.add_argument("--materials", type=positive_int, default=32, help="first N Table I materials (default 32)")
+    parser.add_argument("--explorations", type=positive_int, default=100, help="explorations per material (default 100)")
+    parser.add_argument("--runs", type=positive_int, default=None, help="random splits (default: the config's, 10)")
+    parser.add_argument("--epochs", type=positive_int, default=None, help="override the config's (maximum) epochs")
     parser.add_argument("--tasks", default="compliance,texture,material,material_noise", help="comma list")
     parser.add_argument("--paths", default="full,lateral,pressure", help="comma list")
-    parser.add_argument("--seed", type=int, default=0, help="data and split seed (default 0)")
+    parser.add_argument("--seed", type=nonneg_int, default=0, help="data and split seed (default 0)")
     parser.add_argument("--data", default=None,
                         help="exploration cache (.h5; default /tmp/curlbot_kerzel_<materials>x<explorations>_s<seed>.h5)")
-    parser.add_argument("--fig5", default=None, help="save a Fig. 5-like bar chart (PNG)")
-    parser.add_argument("--fig3", default=None, help="save a Fig. 3-like overlay (50 explorations of ID-3, PNG)")
+    parser.add_argument("--fig5", type=output_file(PNG), default=None, help="save a Fig. 5-like bar chart (PNG)")
+    parser.add_argument("--fig3", type=output_file(PNG), default=None, help="save a Fig. 3-like overlay (50 explorations of ID-3, PNG)")
     parser.add_argument("--quick", action="store_true", help="reduced setting: 8 materials x 20, 2 runs, 40 epochs")
-    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+    parser.add_argument("--jobs", type=positive_int, default=os.cpu_count() or 1,
                         help="explorations / trainings at once in worker processes (default: the CPU count, %(default)s)")
     parser.add_argument("--no-progress", action="store_true", help="hide progress bars")
 

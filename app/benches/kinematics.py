@@ -15,14 +15,16 @@ import time
 import numpy as np
 from tqdm import tqdm
 
+from app.argtypes import nonneg_float, nonneg_int, positive_int
+
 NAME = "kinematics"
 HELP = "FK/IK time (Pinocchio DLS, PlaCo, PyBullet), IK success rate, swipe real-time factor"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--n-poses", type=int, default=500, help="random reachable IK targets")
-    parser.add_argument("--seed", type=int, default=0, help="numpy seed for the targets")
-    parser.add_argument("--perturb-rad", type=float, default=0.2,
+    parser.add_argument("--n-poses", type=positive_int, default=500, help="random reachable IK targets")
+    parser.add_argument("--seed", type=nonneg_int, default=0, help="numpy seed for the targets")
+    parser.add_argument("--perturb-rad", type=nonneg_float, default=0.2,
                         help="seed = q_true + U(-x, x) per joint [rad]")
     parser.add_argument("--no-sim", dest="sim", action="store_false",
                         help="skip the simulated swipe (real-time factor)")

@@ -34,6 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
+from app.argtypes import output_dir, positive_int
+
 NAME = "lmt-sound"
 HELP = "LMT108 real sound: known-material and leave-one-material-out, network (seeds) vs classical baselines"
 DEFAULT_DATA = "../shared/data/lmt108-sound"
@@ -44,19 +46,19 @@ PROTOCOLS = ("known_texture", "known_category", "lomo")
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--data", default=DEFAULT_DATA, help="folder of LMT108 WAVs (default: %(default)s)")
     parser.add_argument("--config", default="default", help="train config name or .toml (default: %(default)s)")
-    parser.add_argument("--seeds", type=int, default=3, help="network seeds 0..N-1 (default: %(default)s)")
+    parser.add_argument("--seeds", type=positive_int, default=3, help="network seeds 0..N-1 (default: %(default)s)")
     parser.add_argument("--protocols", nargs="+", choices=PROTOCOLS, default=list(PROTOCOLS),
                         help="protocols to run (default: all)")
-    parser.add_argument("--results", default="runs/lmt-sound",
+    parser.add_argument("--results", type=output_dir(), default="runs/lmt-sound",
                         help="folder of per-fold results; a rerun resumes from it (default: %(default)s)")
     parser.add_argument("--fresh", action="store_true", help="ignore results already in --results")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (default: %(default)s)")
+    parser.add_argument("--threads", type=positive_int, default=1, help="torch threads (default: %(default)s)")
     parser.add_argument("--no-refit", dest="refit", action="store_false",
                         help="keep the early-stopped model instead of retraining on all training recordings")
     parser.add_argument("--baselines-only", action="store_true", help="skip the network")
     parser.add_argument("--pretrain", action="store_true",
                         help="also: simulated-catalog pretraining + fine-tuning with 2, 5 and all takes (LOMO, seed 0)")
-    parser.add_argument("--sim-takes", type=int, default=5, help="--pretrain: simulated takes per catalog surface")
+    parser.add_argument("--sim-takes", type=positive_int, default=5, help="--pretrain: simulated takes per catalog surface")
     parser.add_argument("--finetune-takes", nargs="+", default=["2", "5", "all"],
                         help="--pretrain: LMT108 takes per training material (default: 2 5 all)")
     parser.add_argument("--tiny", action="store_true", help="CI setting: config tiny, 2 seeds, 3 epochs")
@@ -99,13 +101,13 @@ class _Store:
         self.reused = 0
 
     def get(self, cell_id: str, compute):
-        from perception.atomic import write_atomically
+        from perception.atomic import write_text_atomically
         path = self.root / f"{cell_id}.json"
         if path.exists() and not self.fresh:
             self.reused += 1
             return json.loads(path.read_text())
         value = compute()
-        write_atomically(path, lambda tmp: Path(tmp).write_text(json.dumps(value)))
+        write_text_atomically(path, json.dumps(value))
         return value
 
 
@@ -255,7 +257,8 @@ def _pretrain_rows(args, recs, feats, base, store: _Store, data_key: str) -> dic
                      "epochs": clf.info["epochs_run"], "best_epoch": clf.info["best_epoch"],
                      "val_acc_best": max((h.get("val_acc", 0) for h in clf.info["history"]), default=None),
                      "seconds": time.perf_counter() - t0})
-        (ckpt.with_suffix(".json")).write_text(json.dumps(info))
+        from perception.atomic import write_text_atomically
+        write_text_atomically(ckpt.with_suffix(".json"), json.dumps(info))
     else:
         info.update(json.loads(ckpt.with_suffix(".json").read_text()) if ckpt.with_suffix(".json").exists() else {})
     cfg = _protocol_config("lomo", base)

@@ -16,15 +16,17 @@ import time
 import numpy as np
 from tqdm import tqdm
 
+from app.argtypes import int_at_least, nonneg_int, positive_int
+
 NAME = "locate"
 HELP = "camera calibration error, tool localisation error (median/max) and time per estimate"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--placements", type=int, default=50, help="random tool placements (default 50)")
-    parser.add_argument("--frames", type=int, default=1, help="images per estimate (default 1)")
-    parser.add_argument("--views", type=int, default=18, help="calibration views (default 18)")
-    parser.add_argument("--seed", type=int, default=0, help="world, calibration and placement seed")
+    parser.add_argument("--placements", type=positive_int, default=50, help="random tool placements (default 50)")
+    parser.add_argument("--frames", type=positive_int, default=1, help="images per estimate (default 1)")
+    parser.add_argument("--views", type=int_at_least(3), default=18, help="calibration views (default 18)")
+    parser.add_argument("--seed", type=nonneg_int, default=0, help="world, calibration and placement seed")
     parser.add_argument("--grasp", action="store_true", help="grasp and put back the tool at every placement")
 
 

@@ -28,13 +28,16 @@ import json
 import time
 from pathlib import Path
 
+from app.argtypes import input_of, output_dir, output_file, positive_int
+from perception.atomic import HDF5_DATASET, PAPER_TABLES_MARKDOWN
+
 NAME = "paper-tables"
 HELP = "seed 001 Tables II-V analogs: baselines, ablations, modality combinations (unknown materials)"
 ALL_MODALITIES = ("sound", "accel", "friction", "normal")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--data", default=None,
+    parser.add_argument("--data", type=input_of(HDF5_DATASET, folder="a folder of LMT108 WAV files"), default=None,
                         help="HDF5 dataset or LMT108 WAV folder (default: simulate the grid's [data] set)")
     parser.add_argument("--grid", default=None, help="grid name in perception/configs or .toml "
                         "(default: paper_tables; paper_tables_ci with --tiny; paper_tables_paper = paper widths, GPU)")
@@ -44,22 +47,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--methods", nargs="+", default=None, help="only these methods of the grid")
     parser.add_argument("--modsets", nargs="+", default=None, metavar="SET",
                         help="only these modality sets, in the paper's letters (e.g. S S+F+N S+A+F+N)")
-    parser.add_argument("--folds", type=int, default=None, help="k of the unknown-material folds (default: the grid's)")
-    parser.add_argument("--max-folds", type=int, default=None,
+    parser.add_argument("--folds", type=positive_int, default=None, help="k of the unknown-material folds (default: the grid's)")
+    parser.add_argument("--max-folds", type=positive_int, default=None,
                         help="run only the first N folds (a timing sample; accuracies then pool those folds only)")
-    parser.add_argument("--markdown", default=None, help="write the tables as Markdown to this file")
-    parser.add_argument("--out-dir", default="/tmp/curlbot_paper_tables", help="confusion PNGs go here (default: %(default)s)")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads per worker (default: %(default)s)")
-    parser.add_argument("--jobs", type=int, default=1, help="cells trained in parallel forked workers (default: %(default)s)")
+    parser.add_argument("--markdown", type=output_file(PAPER_TABLES_MARKDOWN), default=None, help="write the tables as Markdown to this file")
+    parser.add_argument("--out-dir", type=output_dir(), default="/tmp/curlbot_paper_tables", help="confusion PNGs go here (default: %(default)s)")
+    parser.add_argument("--threads", type=positive_int, default=1, help="torch threads per worker (default: %(default)s)")
+    parser.add_argument("--jobs", type=positive_int, default=1, help="cells trained in parallel forked workers (default: %(default)s)")
     parser.add_argument("--ray", default=None, metavar="ADDRESS",
                         help="run the cells on Ray: 'auto' (the running cluster), HOST:PORT, or 'local' (a private "
                              "cluster on 127.0.0.1 with --jobs CPUs); needs pip install -e .[cluster]")
-    parser.add_argument("--exp-dir", default=None,
+    parser.add_argument("--exp-dir", type=output_dir(), default=None,
                         help="keep every cell's result (and with --checkpoints its model) here (default: a temp dir)")
     parser.add_argument("--resume", action="store_true",
                         help="continue the grid in --exp-dir: finished cells are read, only missing ones run")
     parser.add_argument("--checkpoints", action="store_true", help="also write each cell's trained model")
-    parser.add_argument("--repeats", type=int, default=None,
+    parser.add_argument("--repeats", type=positive_int, default=None,
                         help="training seeds per cell (default: the grid's, 1); accuracies are their mean")
     parser.add_argument("--progress", action="store_true", help="show progress bars")
 
@@ -154,8 +157,8 @@ def run(args: argparse.Namespace) -> dict:
            "seconds": {"data": round(t_data, 1), "total": round(time.perf_counter() - t0, 1),
                        "cpu_total": round(time.process_time(), 1)}}
     if args.markdown:
-        Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.markdown).write_text(to_markdown(out, settings))
+        from perception.atomic import write_text_atomically
+        write_text_atomically(args.markdown, to_markdown(out, settings), PAPER_TABLES_MARKDOWN)
         out["markdown"] = args.markdown
     if not getattr(args, "json", False):
         print(to_markdown(out, settings))

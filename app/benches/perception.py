@@ -15,6 +15,8 @@ import time
 
 import numpy as np
 
+from app.argtypes import positive_int
+
 NAME = "perception"
 HELP = "MTCNN inference time per swipe, training throughput, parameters and FLOPs"
 
@@ -25,9 +27,9 @@ SOUND_DURATION_S = 4.8
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--threads", type=int, default=2, help="torch threads (default: %(default)s)")
-    parser.add_argument("--repeats", type=int, default=10, help="timed repeats (default: %(default)s)")
-    parser.add_argument("--train-batches", type=int, default=3, help="timed training batches (default: %(default)s)")
+    parser.add_argument("--threads", type=positive_int, default=2, help="torch threads (default: %(default)s)")
+    parser.add_argument("--repeats", type=positive_int, default=10, help="timed repeats (default: %(default)s)")
+    parser.add_argument("--train-batches", type=positive_int, default=3, help="timed training batches (default: %(default)s)")
 
 
 def _median_time(fn, repeats: int) -> float:

@@ -44,6 +44,9 @@ from pathlib import Path
 
 import numpy as np
 
+from app.argtypes import input_of, nonneg_int, output_dir, positive_int
+from perception.atomic import FRICTION_MAP
+
 NAME = "physics"
 HELP = "perceived friction by source (class / measured / fused / + probe / oracles) x shot on never-seen materials"
 
@@ -72,23 +75,23 @@ _ROOT = Path(__file__).resolve().parents[2]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--per-category", type=int, default=25,
+    parser.add_argument("--per-category", type=positive_int, default=25,
                         help="never-seen materials per category for the perception columns (default 25: 200)")
-    parser.add_argument("--shot-trials", type=int, default=40, help="trials per shot type and row (default 40)")
+    parser.add_argument("--shot-trials", type=positive_int, default=40, help="trials per shot type and row (default 40)")
     parser.add_argument("--shots", nargs="+", choices=list(SHOTS), default=list(SHOTS))
     parser.add_argument("--rows", nargs="+", choices=list(ROWS), default=list(ROWS))
-    parser.add_argument("--slide-surfaces", type=int, default=40,
+    parser.add_argument("--slide-surfaces", type=nonneg_int, default=40,
                         help="surfaces of the surface-aware slide task (default 40)")
-    parser.add_argument("--slide-shots", type=int, default=3)
-    parser.add_argument("--ooc", type=int, default=80, help="out-of-catalog materials (default 80, 20 per kind)")
+    parser.add_argument("--slide-shots", type=positive_int, default=3)
+    parser.add_argument("--ooc", type=nonneg_int, default=80, help="out-of-catalog materials (default 80, 20 per kind)")
     parser.add_argument("--mode", choices=["arm", "block"], default="arm", help="shot delivery (default arm)")
     parser.add_argument("--refine-mode", choices=["block", "arm", "none"], default="block",
                         help="refinement rollouts on the believed mean friction (default block)")
     parser.add_argument("--no-probe", action="store_true", help="skip the probe slides (and the + probe row)")
-    parser.add_argument("--friction-map", default=None, help="friction map JSON (default: the shipped one)")
-    parser.add_argument("--seed", type=int, default=EVAL_SEED, help=f"evaluation draw seed (default {EVAL_SEED})")
-    parser.add_argument("--ooc-seed", type=int, default=OOC_SEED)
-    parser.add_argument("--out-dir", default="runs/bench_physics")
+    parser.add_argument("--friction-map", type=input_of(FRICTION_MAP), default=None, help="friction map JSON (default: the shipped one)")
+    parser.add_argument("--seed", type=nonneg_int, default=EVAL_SEED, help=f"evaluation draw seed (default {EVAL_SEED})")
+    parser.add_argument("--ooc-seed", type=nonneg_int, default=OOC_SEED)
+    parser.add_argument("--out-dir", type=output_dir(), default="runs/bench_physics")
     parser.add_argument("--resume", action="store_true", help="reuse finished results in --out-dir")
     parser.add_argument("--fresh", action="store_true", help="rerun everything, overwriting --out-dir")
     parser.add_argument("--tiny", action="store_true",

@@ -37,6 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
+from app.argtypes import nonneg_int, output_dir, positive_int
+
 NAME = "pipeline"
 HELP = "the main job end to end on never-seen surfaces (headline) and trained ones (apart): success, error, accuracy"
 
@@ -63,18 +65,18 @@ _DRAWN_SOURCE = re.compile(r"^drawn\(seed=(?P<seed>-?\d+)\)$")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--trials", type=int, default=40,
+    parser.add_argument("--trials", type=positive_int, default=40,
                         help="never-seen trials per shot type, round robin over the 8 categories (default 40)")
-    parser.add_argument("--trained-trials", type=int, default=8,
+    parser.add_argument("--trained-trials", type=nonneg_int, default=8,
                         help="trials per shot type on catalog (trained) surfaces, reported apart (default 8)")
     parser.add_argument("--shots", nargs="+", default=list(SHOT_ORDER), choices=list(SHOT_ORDER),
                         help="shot types (default all)")
-    parser.add_argument("--seed", type=int, default=DEFAULT_SEED,
+    parser.add_argument("--seed", type=nonneg_int, default=DEFAULT_SEED,
                         help=f"base seed; trial seeds are derived from (shot, index) (default {DEFAULT_SEED})")
     parser.add_argument("--sensor", choices=["xela", "force", "both"], default="xela",
                         help="xela: the XELA-Sound tool + MTCNN (default); force: only a 3-axis force "
                              "sensor at the flange (Kerzel's HEPs and network); both: side by side")
-    parser.add_argument("--out-dir", default="runs/bench_pipeline",
+    parser.add_argument("--out-dir", type=output_dir(), default="runs/bench_pipeline",
                         help="one JSON file per finished trial goes here (default runs/bench_pipeline)")
     parser.add_argument("--resume", action="store_true",
                         help="reuse the finished trials in --out-dir; run only the missing ones")

@@ -20,16 +20,18 @@ import time
 import numpy as np
 from tqdm import tqdm
 
+from app.argtypes import nonneg_int, positive_int
+
 NAME = "record"
 HELP = "wall time per recorded swipe in simulation, real-time factor, measured vs commanded speed/force"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--swipes", type=int, default=1, help="recordings per surface (default 1)")
+    parser.add_argument("--swipes", type=positive_int, default=1, help="recordings per surface (default 1)")
     parser.add_argument("--surface", action="append", default=None,
                         help="surface name (repeatable; default: the first catalog surface of each category)")
-    parser.add_argument("--train-takes", type=int, default=6, help="bulk takes per surface for the classifier")
-    parser.add_argument("--seed", type=int, default=0, help="world and noise seed")
+    parser.add_argument("--train-takes", type=positive_int, default=6, help="bulk takes per surface for the classifier")
+    parser.add_argument("--seed", type=nonneg_int, default=0, help="world and noise seed")
 
 
 def run(args: argparse.Namespace) -> dict:

@@ -19,6 +19,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from app.argtypes import nonneg_int, positive_int
+
 NAME = "sensors"
 HELP = "simulated sensor synthesis time and catalog separability (MFCC + nearest centroid) vs LMT108"
 
@@ -27,12 +29,12 @@ FRAMINGS = {"rate_25ms_10ms_nfft2048": "rate", "psf_400_160_nfft1024": "paper"}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--takes", type=int, default=5, help="bulk takes per catalog surface (default 5)")
-    parser.add_argument("--seed", type=int, default=0, help="bulk generator seed (default 0)")
-    parser.add_argument("--timing-swipes", type=int, default=10, help="swipes timed for synthesis speed")
+    parser.add_argument("--takes", type=positive_int, default=5, help="bulk takes per catalog surface (default 5)")
+    parser.add_argument("--seed", type=nonneg_int, default=0, help="bulk generator seed (default 0)")
+    parser.add_argument("--timing-swipes", type=positive_int, default=10, help="swipes timed for synthesis speed")
     parser.add_argument("--lmt-dir", default="../shared/data/lmt108-sound",
                         help="folder of LMT108 sound WAVs (default ../shared/data/lmt108-sound)")
-    parser.add_argument("--full-sim-per-category", type=int, default=2,
+    parser.add_argument("--full-sim-per-category", type=nonneg_int, default=2,
                         help="catalog surfaces per category swiped by the simulated arm (0: skip; default 2)")
     parser.add_argument("--no-progress", action="store_true", help="hide progress bars")
 

@@ -34,6 +34,9 @@ from pathlib import Path
 
 import numpy as np
 
+from app.argtypes import input_of, nonneg_int, output_file, positive_int
+from perception.atomic import CHECKPOINT_METADATA, TORCH_CHECKPOINT
+
 NAME = "shipped-model"
 HELP = "retrain the shipped classifier by its recipe; accuracy vs the shipped checkpoint on unseen materials"
 
@@ -45,12 +48,12 @@ EVAL_ARM_SEED = 9001
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--checkpoint", default=None, help="checkpoint to compare (default: the shipped one)")
+    parser.add_argument("--checkpoint", type=input_of(TORCH_CHECKPOINT), default=None, help="checkpoint to compare (default: the shipped one)")
     parser.add_argument("--no-retrain", action="store_true", help="only evaluate the checkpoint")
-    parser.add_argument("--retrain-seed", type=int, default=None, help="train seed of the retrain (default: the config's)")
-    parser.add_argument("--unseen-per-category", type=int, default=3, help="fresh bulk materials per category (default 3)")
-    parser.add_argument("--takes", type=int, default=4, help="bulk swipes per fresh material (default 4)")
-    parser.add_argument("--arm-per-category", type=int, default=3,
+    parser.add_argument("--retrain-seed", type=nonneg_int, default=None, help="train seed of the retrain (default: the config's)")
+    parser.add_argument("--unseen-per-category", type=positive_int, default=3, help="fresh bulk materials per category (default 3)")
+    parser.add_argument("--takes", type=positive_int, default=4, help="bulk swipes per fresh material (default 4)")
+    parser.add_argument("--arm-per-category", type=nonneg_int, default=3,
                         help="fresh materials per category swiped by the simulated arm (0: skip; default 3: "
                              "24 materials)")
     parser.add_argument("--sensors", choices=list(SENSOR_SETTINGS), default="honest",
@@ -65,11 +68,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "never a product figure)")
     parser.add_argument("--arm-data", nargs="+", default=None,
                         help="reuse arm recordings from these .h5 files (else recorded now)")
-    parser.add_argument("--holdout-fold", type=int, default=None,
+    parser.add_argument("--holdout-fold", type=nonneg_int, default=None,
                         help="also train without catalog fold F (of 5) and test on its materials")
     parser.add_argument("--paper-width", action="store_true", help="also train the paper-width MTCNN (slow)")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
-    parser.add_argument("--write-json", default=None, help="write the checkpoint's metadata JSON here")
+    parser.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1)")
+    parser.add_argument("--write-json", type=output_file(CHECKPOINT_METADATA), default=None, help="write the checkpoint's metadata JSON here")
     parser.add_argument("--no-progress", action="store_true", help="hide progress bars")
 
 
@@ -288,5 +291,6 @@ def run(args: argparse.Namespace) -> dict:
                                   "takes": 2, "bulk_seed": 0, "press_n": 1.0,
                                   "recordings": 488, "signal_model": provenance_of(shipped).get("signal_model")},
                 "measured": result}
-        Path(args.write_json).write_text(json.dumps(meta, indent=2, default=float) + "\n")
+        from perception.atomic import write_text_atomically
+        write_text_atomically(args.write_json, json.dumps(meta, indent=2, default=float) + "\n", CHECKPOINT_METADATA)
     return result

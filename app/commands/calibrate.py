@@ -20,6 +20,9 @@ from __future__ import annotations
 import argparse
 import json
 
+from app.argtypes import input_file, int_at_least, nonneg_int, output_file
+from perception.atomic import CAMERA_CALIBRATION, check_replaceable
+
 
 __all__ = ["register"]
 
@@ -42,6 +45,7 @@ def _run_real(args: argparse.Namespace, make_robot=None, *, cell_options: dict |
                 f"{plan.n_views} poses around {list(plan.center_m)} m.", args, stdin=stdin)
         cell = RealCell.connect(cfg, robot=robot, **dict(cell_options or {}))
     try:
+        check_replaceable(cell.calibration_path, CAMERA_CALIBRATION)      # before the arm moves
         cal = calibrate_cell(cell, plan, progress=not args.json)
         path = cal.save(cell.calibration_path)
     finally:
@@ -63,6 +67,7 @@ def _run(args: argparse.Namespace) -> int:
     from robots.sim.cell import SimCell, SimCellConfig
 
     with SimCell.build(SimCellConfig(seed=args.seed, calibration_path=args.out)) as cell:
+        check_replaceable(cell.calibration_path, CAMERA_CALIBRATION)      # before the arm moves
         cal = calibrate_cell(cell, CalibrationPlan(n_views=args.views, seed=args.seed), progress=not args.json)
         cal.save(cell.calibration_path)
         report = {"out": str(cell.calibration_path),
@@ -80,16 +85,16 @@ def _run(args: argparse.Namespace) -> int:
 def register(subparsers) -> None:
     p = subparsers.add_parser("calibrate", help="calibrate the fixed camera (intrinsics + hand-eye) into the cell's store",
                               description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--out", default=None,
+    p.add_argument("--out", type=output_file(CAMERA_CALIBRATION), default=None,
                    help="calibration file (default: the simulated cell's store ~/.cache/curlbot/camera_sim.json, "
                         "where curl, locate and record look)")
-    p.add_argument("--views", type=int, default=18, help="board poses shown to the camera (default 18)")
-    p.add_argument("--seed", type=int, default=0, help="world and pose seed (default 0)")
+    p.add_argument("--views", type=int_at_least(3), default=18, help="board poses shown to the camera (default 18)")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="world and pose seed (default 0)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     real = p.add_argument_group("real robot (ur_rtde; not yet run on hardware)")
     real.add_argument("--robot", choices=["sim", "ur5"], default="sim",
                       help="sim: the simulated cell (default); ur5: a real cell (docs/real_cell.md)")
     real.add_argument("--host", help="UR controller address (default: the cell file's)")
-    real.add_argument("--cell", metavar="TOML", help="the real cell's file (default: the documented template)")
+    real.add_argument("--cell", type=input_file, metavar="TOML", help="the real cell's file (default: the documented template)")
     real.add_argument("--yes", action="store_true", help="do not ask before the arm moves (scripted runs)")
     p.set_defaults(func=_run)

@@ -7,6 +7,8 @@ import argparse
 import json
 from pathlib import Path
 
+from app.argtypes import input_of, nonneg_int, positive_int
+from perception.atomic import HDF5_DATASET, TORCH_CHECKPOINT, WAV, any_of
 from reasoning.errors import ConfigError
 
 
@@ -45,10 +47,10 @@ def _classify(args: argparse.Namespace) -> int:
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("classify", help="ranked material classes with probabilities for one recording",
                                    description=__doc__)
-    parser.add_argument("input", help="a .wav file or an .h5 dataset")
-    parser.add_argument("--checkpoint", required=True, help="trained model (curlbot train)")
-    parser.add_argument("--index", type=int, default=0, help="recording index in an .h5 dataset")
+    parser.add_argument("input", type=input_of(any_of(WAV, HDF5_DATASET)), help="a .wav file or an .h5 dataset")
+    parser.add_argument("--checkpoint", type=input_of(TORCH_CHECKPOINT), required=True, help="trained model (curlbot train)")
+    parser.add_argument("--index", type=nonneg_int, default=0, help="recording index in an .h5 dataset")
     parser.add_argument("--modality", default="sound", help="modality of a WAV input (default: %(default)s)")
-    parser.add_argument("--top", type=int, default=10, help="how many classes to print")
+    parser.add_argument("--top", type=positive_int, default=10, help="how many classes to print")
     parser.add_argument("--json", action="store_true", help="print JSON")
     parser.set_defaults(func=_classify)

@@ -23,6 +23,9 @@ import json
 
 import numpy as np
 
+from app.argtypes import fraction, input_file, input_of, nonneg_int, output_file, positive_float
+from perception.atomic import (CAMERA_CALIBRATION, MP4, PNG, TORCH_CHECKPOINT, check_replaceable, save_figure_png,
+                               write_atomically)
 from reasoning.shots import SHOTS
 
 
@@ -36,9 +39,9 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
                              "release state is given to the block directly")
     parser.add_argument("--no-noise", action="store_true",
                         help="switch the noise model off (timing, speed, placement, friction)")
-    parser.add_argument("--materials", metavar="TOML",
+    parser.add_argument("--materials", type=input_file, metavar="TOML",
                         help="material property table (default reasoning/materials.toml)")
-    parser.add_argument("--seed", type=int, default=0, help="surface draw and noise seed (default 0)")
+    parser.add_argument("--seed", type=nonneg_int, default=0, help="surface draw and noise seed (default 0)")
     parser.add_argument("--friction", choices=["class", "measured", "fused"], default="fused",
                         help="what the friction belief is built from: class (the seed's table on the class "
                              "probabilities), measured (the swipe's friction map alone), fused (the class "
@@ -61,16 +64,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="xela: the handheld XELA-Sound tool (camera locate, grasp, swipes, MTCNN; "
                              "default); force: a robot with only a 3-axis force sensor at the flange: "
                              "Kerzel's pressure + lateral HEPs and network")
-    parser.add_argument("--classifier", metavar="PT",
+    parser.add_argument("--classifier", type=input_of(TORCH_CHECKPOINT), metavar="PT",
                         help="classifier checkpoint, either kind (an MTCNN for --sensor xela, a Kerzel "
                              "network for --sensor force; the other kind is refused). Default: the "
                              "shipped perception/weights/mtcnn_sim_sfn.pt or kerzel_sim_force.pt")
-    parser.add_argument("--calibration", metavar="JSON",
+    parser.add_argument("--calibration", type=output_file(CAMERA_CALIBRATION), metavar="JSON",
                         help="camera calibration file (default: made once in simulation and cached)")
-    parser.add_argument("--min-confidence", type=float, default=0.6, metavar="P",
+    parser.add_argument("--min-confidence", type=fraction, default=0.6, metavar="P",
                         help="below this top-class probability, swipe again, then plan on the "
                              "whole class mixture (default 0.6)")
-    parser.add_argument("--target-distance", type=float, default=0.20, metavar="M",
+    parser.add_argument("--target-distance", type=positive_float, default=0.20, metavar="M",
                         help="slide: target distance from the grasp point [m] (default 0.20)")
     parser.add_argument("--analytic", action="store_true",
                         help="use the analytic release as is (default: refined by simulated rollouts)")
@@ -81,10 +84,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     real.add_argument("--robot", choices=["sim", "ur5"], default="sim",
                       help="sim: PyBullet stands in (default); ur5: a real UR5 through ur_rtde")
     real.add_argument("--host", help="UR controller address (default: the cell file's)")
-    real.add_argument("--cell", metavar="TOML",
+    real.add_argument("--cell", type=input_file, metavar="TOML",
                       help="the real cell's configuration (default: policies/configs/real_ur5.toml, "
                            "the documented template)")
-    real.add_argument("--camera", type=int, metavar="N", help="OpenCV camera index (default: the cell file's)")
+    real.add_argument("--camera", type=nonneg_int, metavar="N", help="OpenCV camera index (default: the cell file's)")
     real.add_argument("--dry-run", action="store_true",
                       help="connect, read the arm's state, check and print every planned motion; move nothing")
     real.add_argument("--yes", action="store_true",
@@ -93,9 +96,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     real.add_argument("--reduced-speed", action="store_true",
                       help="set-up of a new cell: every motion at the cell file's reduced_speed_fraction "
                            "(10 %%) and no shot")
-    parser.add_argument("--video", metavar="MP4",
+    parser.add_argument("--video", type=output_file(MP4), metavar="MP4",
                         help="main job: save an MP4 of the shot seen by the lane camera (25 fps, sim time)")
-    parser.add_argument("--plot", metavar="PNG", default=None,
+    parser.add_argument("--plot", type=output_file(PNG, none="none"), metavar="PNG", default=None,
                         help="save a top view of the shot (default for the main job: "
                              "out/curl_<shot>_seed<N>.png; 'none' to skip)")
     add_common_arguments(parser)
@@ -131,7 +134,6 @@ def run_main_job(args: argparse.Namespace) -> int:
     """The perception-driven pipeline (`policies.pipeline`)."""
     import sys
     import time
-    from pathlib import Path
 
     from app.simjob import run_sim_pipeline
     from policies.pipeline import PipelineConfig, stages_for
@@ -154,12 +156,13 @@ def run_main_job(args: argparse.Namespace) -> int:
             where = f"stage {STAGES.index(name) + 1}/{len(STAGES)}" if name in STAGES else "check"
             print(f"[{time.perf_counter() - t0:5.1f} s] {where}: {name}{again}", file=sys.stderr, flush=True)
 
+    plot = args.plot if args.plot is not None else f"out/curl_{args.shot}_seed{args.seed}.png"
+    if plot.lower() != "none":
+        check_replaceable(plot, PNG)                # the default path too, before the job runs
     report = run_sim_pipeline(cfg, on_stage=progress)
     d = report.as_dict()
     d["wall_s"] = round(time.perf_counter() - t0, 2)
-    plot = args.plot if args.plot is not None else f"out/curl_{args.shot}_seed{args.seed}.png"
     if plot.lower() != "none":
-        Path(plot).parent.mkdir(parents=True, exist_ok=True)
         save_plot(plot, report.shot_outcome, report.sheet,
                   {"shot": args.shot, "surface": report.surface["name"], "mode": args.mode,
                    "sheet": {"target_m": report.plan.get("target_m")}})
@@ -208,24 +211,26 @@ def _print_main(d: dict) -> None:
 
 
 def write_video(path: str, frames: list, fps: float = 25.0) -> str:
-    """Write RGB frames to an MP4 (OpenCV's mp4v codec); returns the path."""
+    """Write RGB frames to an MP4 (OpenCV's mp4v codec), atomically; returns the path."""
     import cv2
-    from pathlib import Path
 
     from reasoning.errors import CurlbotError
 
     if not frames:
         raise CurlbotError(f"no frames to write to {path}; the shot produced none")
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
     h, w = frames[0].shape[:2]
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
-    if not writer.isOpened():
-        raise CurlbotError(f"cannot open {path} for writing an MP4 (OpenCV's mp4v codec)")
-    try:
-        for f in frames:
-            writer.write(cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
-    finally:
-        writer.release()
+
+    def write(tmp: str) -> None:
+        writer = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+        if not writer.isOpened():
+            raise CurlbotError(f"cannot open {path} for writing an MP4 (OpenCV's mp4v codec)")
+        try:
+            for f in frames:
+                writer.write(cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
+        finally:
+            writer.release()
+
+    write_atomically(path, write, MP4, suffix=".mp4")       # the container whatever the name ends with
     return str(path)
 
 
@@ -344,6 +349,8 @@ def save_plot(path: str, out, sheet, report: dict) -> None:
                  f"{out.error_m * 1000:+.1f} mm, {'success' if out.success else 'miss'}")
     ax.legend(loc="upper right", fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    try:
+        save_figure_png(fig, path)
+    finally:
+        plt.close(fig)
 

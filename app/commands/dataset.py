@@ -10,6 +10,8 @@ import argparse
 import json
 from pathlib import Path
 
+from app.argtypes import input_of, input_path, json_object_file, modality_rate, output_file
+from perception.atomic import HDF5_DATASET
 from reasoning.errors import ConfigError
 
 
@@ -26,30 +28,17 @@ def load_recordings(path: str | Path, modalities: list[str] | None = None):
     raise ConfigError(f"data {str(path)!r}: expected an .h5 dataset or a folder of WAV files")
 
 
-def _parse_rates(items: list[str]) -> dict[str, float]:
-    rates = {}
-    for it in items or []:
-        if "=" not in it:
-            raise ConfigError(f"rate {it!r}; expected MODALITY=HZ, e.g. sound=44100")
-        k, v = it.split("=", 1)
-        rates[k] = float(v)
-    return rates
-
-
 def _import(args: argparse.Namespace) -> int:
     from perception.dataset import append_recordings, write_dataset
     from perception.importers import import_csv, import_lmt108, import_wav_folder
 
-    labels = None
-    if args.labels:
-        with open(args.labels) as fh:
-            labels = json.load(fh)
+    labels = args.labels                 # a JSON object, read and checked by argparse (json_object_file)
     if args.kind == "wav":
         recs = import_wav_folder(args.source, labels=labels or "lmt108", modality=args.modality)
     elif args.kind == "lmt108":
         recs = import_lmt108(args.source)
     else:
-        recs = import_csv(args.source, _parse_rates(args.rate), labels=labels, layout=args.layout)
+        recs = import_csv(args.source, dict(args.rate or []), labels=labels, layout=args.layout)
     (append_recordings if args.append else write_dataset)(args.out, recs)
     print(f"{'appended' if args.append else 'wrote'} {len(recs)} recordings to {args.out}")
     return 0
@@ -68,17 +57,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sub = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
     imp = sub.add_parser("import", help="import WAV / LMT108 / CSV recordings into an HDF5 dataset")
     imp.add_argument("kind", choices=["wav", "lmt108", "csv"], help="source layout")
-    imp.add_argument("source", help="source folder (or CSV file)")
-    imp.add_argument("--out", required=True, help="HDF5 dataset to write")
+    imp.add_argument("source", type=input_path, help="source folder (or CSV file)")
+    imp.add_argument("--out", type=output_file(HDF5_DATASET), required=True, help="HDF5 dataset to write")
     imp.add_argument("--append", action="store_true", help="append to an existing dataset")
-    imp.add_argument("--labels", help="JSON mapping file stem -> category (or {surface, category, material})")
+    imp.add_argument("--labels", type=json_object_file, help="JSON mapping file stem -> category (or {surface, category, material})")
     imp.add_argument("--modality", default="sound", help="modality of WAV files (default: %(default)s)")
-    imp.add_argument("--rate", action="append",
+    imp.add_argument("--rate", type=modality_rate, action="append",
                      help="CSV: MODALITY=HZ, the rate of a modality whose file has no time column (repeatable)")
     imp.add_argument("--layout", choices=["auto", "wide", "per-modality", "long"], default="auto",
                      help="CSV: one file per recording (wide), <name>.<modality>.csv per modality, or one long "
                           "table recording,modality,time,value (default: told from the files)")
     imp.set_defaults(func=_import)
     ins = sub.add_parser("inspect", help="validate a dataset and print counts per category and material")
-    ins.add_argument("path", help="HDF5 dataset or WAV folder")
+    ins.add_argument("path", type=input_of(HDF5_DATASET, folder="a folder of WAV files"), help="HDF5 dataset or WAV folder")
     ins.set_defaults(func=_inspect)

@@ -11,6 +11,8 @@ import dataclasses
 import json
 from pathlib import Path
 
+from app.argtypes import input_of, nonneg_int, output_dir, positive_int
+from perception.atomic import METRICS_JSON, PNG, TORCH_CHECKPOINT, write_text_atomically
 from app.commands.train import add_config_arguments, config_from_args
 
 BASELINES = ("mfcc-stats-centroid", "mfcc-stats-knn", "mfcc-stats-logreg")
@@ -110,11 +112,10 @@ def _evaluate(args: argparse.Namespace) -> int:
     from perception.evaluation import plot_confusion
 
     out_dir = Path(args.out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     result, classes = _score_checkpoint(args) if args.checkpoint else _cross_validate(args)
     png = plot_confusion(result["confusion"], classes, out_dir / "confusion.png", f"{args.data}")
     result["confusion_png"] = str(png)
-    (out_dir / "metrics.json").write_text(json.dumps(result, indent=2))
+    write_text_atomically(out_dir / "metrics.json", json.dumps(result, indent=2), METRICS_JSON)
     short = ("accuracy", "accuracy_mean", "accuracy_std", "ensemble_accuracy", "ece", "baselines", "best_baseline",
              "network_minus_best_baseline", "overlap", "signal_model", "notes", "confusion_png")
     print(json.dumps(result if args.json else {k: result[k] for k in result if k in short}, indent=2))
@@ -125,7 +126,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("evaluate", help="cross-validate (or score a checkpoint): metrics JSON + confusion PNG",
                                    description=__doc__)
     add_config_arguments(parser)
-    parser.add_argument("--checkpoint", help="score this trained model on --data instead of cross-validating")
+    parser.add_argument("--checkpoint", type=input_of(TORCH_CHECKPOINT), help="score this trained model on --data instead of cross-validating")
     parser.add_argument("--mark-overlap", action="store_true",
                         help="--checkpoint: score recordings of materials the checkpoint was trained/validated on "
                              "(reported apart) instead of refusing them")
@@ -135,15 +136,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="unknown-material k-fold (paper), leave-one-material-out, or known-material")
     parser.add_argument("--label", choices=["category", "material", "surface"],
                         help="override the config's label (e.g. surface: one class per texture)")
-    parser.add_argument("--test-takes", type=int, nargs="+", metavar="K",
+    parser.add_argument("--test-takes", type=nonneg_int, nargs="+", metavar="K",
                         help="known: test on these take numbers (LMT108: 9 10), train on the others")
-    parser.add_argument("--folds", type=int, default=5, help="k of the k-fold (default: %(default)s)")
-    parser.add_argument("--split-seed", type=int, default=0, help="seed of the material partition")
-    parser.add_argument("--repeats", type=int, default=1, help="known: random splits")
-    parser.add_argument("--seeds", type=int, default=1, help="training repeats with seeds 0..N-1")
+    parser.add_argument("--folds", type=positive_int, default=5, help="k of the k-fold (default: %(default)s)")
+    parser.add_argument("--split-seed", type=nonneg_int, default=0, help="seed of the material partition")
+    parser.add_argument("--repeats", type=positive_int, default=1, help="known: random splits")
+    parser.add_argument("--seeds", type=positive_int, default=1, help="training repeats with seeds 0..N-1")
     parser.add_argument("--refit", action="store_true", help="retrain on all training data for the early-stopped epochs")
     parser.add_argument("--no-baselines", action="store_true", help="skip the classical baselines")
-    parser.add_argument("--out-dir", default="evaluation", help="metrics.json and confusion.png go here")
+    parser.add_argument("--out-dir", type=output_dir({"metrics.json": METRICS_JSON, "confusion.png": PNG}), default="evaluation", help="metrics.json and confusion.png go here")
     parser.add_argument("--json", action="store_true", help="print all metrics")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(func=_evaluate)

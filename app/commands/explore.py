@@ -18,6 +18,8 @@ import json
 
 import numpy as np
 
+from app.argtypes import nonneg_int, output_file, positive_int
+from perception.atomic import HDF5_DATASET, PNG
 from reasoning.errors import ConfigError
 
 
@@ -28,14 +30,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="surface name (e.g. kerzel03_smooth_hard_plastic) or a Kerzel Table I ID (1-32)")
     parser.add_argument("--procedure", choices=("pressure", "lateral", "both"), default="both",
                         help="which HEP (default: both, one recording with 'pressure' and 'force_norm')")
-    parser.add_argument("--repeats", type=int, default=10, help="explorations (default: %(default)s)")
-    parser.add_argument("--out", required=True, help="output dataset (.h5)")
-    parser.add_argument("--seed", type=int, default=0, help="seed (default: %(default)s)")
+    parser.add_argument("--repeats", type=positive_int, default=10, help="explorations (default: %(default)s)")
+    parser.add_argument("--out", type=output_file(HDF5_DATASET), required=True, help="output dataset (.h5)")
+    parser.add_argument("--seed", type=nonneg_int, default=0, help="seed (default: %(default)s)")
     parser.add_argument("--backend", choices=("bulk", "arm"), default="bulk",
                         help="bulk signal model (default) or the simulated UR5 (PyBullet)")
     parser.add_argument("--no-feedback", action="store_true",
                         help="lateral motion at a fixed height, without the force threshold (Fig. 3 top)")
-    parser.add_argument("--fig3", default=None, help="also run the other feedback variant and save a Fig. 3 PNG")
+    parser.add_argument("--fig3", type=output_file(PNG), default=None, help="also run the other feedback variant and save a Fig. 3 PNG")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.set_defaults(func=run)
 

@@ -21,6 +21,9 @@ import argparse
 import json
 import time
 
+from app.argtypes import nonneg_int, output_file, positive_float, positive_int
+from perception.atomic import HDF5_DATASET
+
 __all__ = ["DEFAULT_MODALITIES", "bulk_config", "generate_surfaces", "register"]
 
 #: The XELA-Sound's modalities (no accelerometer: seed 001's DSHM set-up).
@@ -86,12 +89,12 @@ def _run(args: argparse.Namespace) -> int:
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("generate", help="bulk simulated dataset of the surface catalog (HDF5)",
                               description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--out", required=True, help="HDF5 dataset to write (replaced atomically)")
-    p.add_argument("--takes", type=int, default=2, help="swipes per surface (default %(default)s)")
-    p.add_argument("--unseen-per-category", type=int, default=24,
+    p.add_argument("--out", type=output_file(HDF5_DATASET), required=True, help="HDF5 dataset to write (replaced atomically)")
+    p.add_argument("--takes", type=positive_int, default=2, help="swipes per surface (default %(default)s)")
+    p.add_argument("--unseen-per-category", type=nonneg_int, default=24,
                    help="extra materials per category drawn from its prior with --seed (default %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="bulk and draw seed (default %(default)s)")
-    p.add_argument("--press-n", type=float, default=None,
+    p.add_argument("--seed", type=nonneg_int, default=0, help="bulk and draw seed (default %(default)s)")
+    p.add_argument("--press-n", type=positive_float, default=None,
                    help="nominal press force [N] (default: the recording policy's, 1.0 N = 39,000 XELA counts)")
     p.add_argument("--category", action="append", default=None,
                    help="only this category (repeat for several; default: all eight)")

@@ -18,6 +18,8 @@ import numpy as np
 
 __all__ = ["locate_report", "register"]
 
+from app.argtypes import finite_float, input_of, nonneg_int, positive_int
+from perception.atomic import CAMERA_CALIBRATION
 from robots.sim.cell import geometry_of, place_tool_in_world, random_placements, tool_truth
 
 
@@ -77,14 +79,14 @@ def _run(args: argparse.Namespace) -> int:
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("locate", help="find the tool with the calibrated camera (estimate, truth, error)")
-    p.add_argument("--calibration", default=None,
+    p.add_argument("--calibration", type=input_of(CAMERA_CALIBRATION), default=None,
                    help="camera calibration file from `curlbot calibrate` (default: the simulated cell's "
                         "store ~/.cache/curlbot/camera_sim.json)")
-    p.add_argument("--x", type=float, help="move the tool's stand to this x [m] first")
-    p.add_argument("--y", type=float, help="move the tool's stand to this y [m] first")
-    p.add_argument("--yaw", type=float, help="tool yaw [deg]")
+    p.add_argument("--x", type=finite_float, help="move the tool's stand to this x [m] first")
+    p.add_argument("--y", type=finite_float, help="move the tool's stand to this y [m] first")
+    p.add_argument("--yaw", type=finite_float, help="tool yaw [deg]")
     p.add_argument("--random", action="store_true", help="put the tool at a seeded random placement first")
-    p.add_argument("--frames", type=int, default=3, help="images averaged (default 3)")
-    p.add_argument("--seed", type=int, default=0, help="world / placement seed (default 0)")
+    p.add_argument("--frames", type=positive_int, default=3, help="images averaged (default 3)")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="world / placement seed (default 0)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_run)

@@ -8,17 +8,19 @@ the sound spectrum. Uses the bulk generator's nominal swipe (seed 001, Appendix 
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
+
+from app.argtypes import nonneg_int, output_file, positive_float
+from perception.atomic import PNG, check_replaceable, save_figure_png
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("plot-surface", help="plot one simulated swipe's four signals and spectra",
                                    description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("name", help="surface name (e.g. pvc_board, particleboard, kerzel25_glass)")
-    parser.add_argument("--out", default=None, help="PNG path (default plot_<NAME>.png)")
-    parser.add_argument("--seed", type=int, default=0, help="take seed (default 0)")
-    parser.add_argument("--speed", type=float, default=None, help="swipe speed [m/s] (default: the paper's 0.25)")
-    parser.add_argument("--press", type=float, default=None, help="press force [N] (default 2.0)")
+    parser.add_argument("--out", type=output_file(PNG), default=None, help="PNG path (default plot_<NAME>.png)")
+    parser.add_argument("--seed", type=nonneg_int, default=0, help="take seed (default 0)")
+    parser.add_argument("--speed", type=positive_float, default=None, help="swipe speed [m/s] (default: the paper's 0.25)")
+    parser.add_argument("--press", type=positive_float, default=None, help="press force [N] (default 2.0)")
     parser.set_defaults(func=run)
 
 
@@ -34,13 +36,13 @@ def run(args: argparse.Namespace) -> int:
     from robots.sim.surfaces import get_surface
 
     surface = get_surface(args.name)
+    out = check_replaceable(args.out or f"plot_{surface.name}.png", PNG)     # before the swipe is simulated
     config = BulkConfig()
     if args.speed is not None:
         config = dataclasses.replace(config, speed_mps=args.speed)
     if args.press is not None:
         config = dataclasses.replace(config, press_n=args.press)
     rec = generate([surface], 1, args.seed, config=config, progress=False)[0]
-    out = Path(args.out or f"plot_{surface.name}.png")
     fig, axes = plt.subplots(4, 2, figsize=(12, 10), constrained_layout=True)
     for row, mod in enumerate(("sound", "accel", "friction", "normal")):
         sig = rec.signals[mod]
@@ -60,7 +62,9 @@ def run(args: argparse.Namespace) -> int:
     fig.suptitle(f"{surface.name} ({surface.category}): mu={surface.mu_kinetic:.2f}, "
                  f"k={surface.stiffness_n_per_m:.3g} N/m, Rq={surface.roughness_rms_m * 1e6:.3g} um, "
                  f"v={rec.speed_mps:.3f} m/s, F={rec.force_n:.2f} N, contact={rec.contact}  (red: modes)")
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    try:
+        save_figure_png(fig, out, dpi=110)
+    finally:
+        plt.close(fig)
     print(f"curlbot plot-surface: wrote {out}")
     return 0

@@ -23,6 +23,9 @@ import argparse
 import json
 import time
 
+from app.argtypes import input_file, nonneg_int, output_file, positive_float, positive_int
+from perception.atomic import CAMERA_CALIBRATION, HDF5_DATASET, check_replaceable
+
 
 __all__ = ["register"]
 
@@ -37,6 +40,7 @@ def _calibrated_cell(args: argparse.Namespace, surface):
     cell = SimCell.build(SimCellConfig(surface=surface, seed=args.seed, calibration_path=args.calibration))
     try:
         if args.calibrate:
+            check_replaceable(cell.calibration_path, CAMERA_CALIBRATION)      # before the arm moves
             cell.calibration = calibrate_cell(cell, progress=not args.no_progress)
             cell.calibration.save(cell.calibration_path)
         else:
@@ -177,24 +181,24 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("record", help="record swipes with the simulated (or a real) arm into an HDF5 dataset")
     p.add_argument("--surface", action="append",
                    help="surface name (robots.sim.surfaces catalog); repeat for several (simulation)")
-    p.add_argument("--swipes", type=int, default=1, help="recordings per surface (default 1)")
-    p.add_argument("--out", required=True, help="dataset file (.h5); appended to, one recording per swipe")
-    p.add_argument("--calibration", default=None,
+    p.add_argument("--swipes", type=positive_int, default=1, help="recordings per surface (default 1)")
+    p.add_argument("--out", type=output_file(HDF5_DATASET), required=True, help="dataset file (.h5); appended to, one recording per swipe")
+    p.add_argument("--calibration", type=output_file(CAMERA_CALIBRATION), default=None,
                    help="camera calibration file (default: the simulated cell's store "
                         "~/.cache/curlbot/camera_sim.json, as curlbot calibrate and curl use)")
     p.add_argument("--calibrate", action="store_true", help="calibrate the camera first (and save the file)")
-    p.add_argument("--threshold-counts", type=float, default=39000.0,
+    p.add_argument("--threshold-counts", type=positive_float, default=39000.0,
                    help="contact threshold in raw XELA normal counts (default 39000, seed 001 App. A)")
-    p.add_argument("--threshold-n", type=float, default=None, help="contact threshold in newtons (overrides counts)")
-    p.add_argument("--seed", type=int, default=0, help="world and noise seed (default 0)")
+    p.add_argument("--threshold-n", type=positive_float, default=None, help="contact threshold in newtons (overrides counts)")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="world and noise seed (default 0)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     real = p.add_argument_group("real robot (ur_rtde; not yet run on hardware, docs/real_cell.md)")
     real.add_argument("--robot", choices=["sim", "ur5"], default="sim",
                       help="sim: PyBullet stands in (default); ur5: a real UR5 through ur_rtde")
     real.add_argument("--host", help="UR controller address (default: the cell file's)")
-    real.add_argument("--cell", metavar="TOML", help="the real cell's file (default: policies/configs/real_ur5.toml)")
-    real.add_argument("--camera", type=int, metavar="N", help="OpenCV index of the fixed camera (default: the cell file's)")
+    real.add_argument("--cell", type=input_file, metavar="TOML", help="the real cell's file (default: policies/configs/real_ur5.toml)")
+    real.add_argument("--camera", type=nonneg_int, metavar="N", help="OpenCV index of the fixed camera (default: the cell file's)")
     real.add_argument("--label", metavar="NAME[:CATEGORY]",
                       help="the real surface's name (and material category) the recordings are labelled with")
     real.add_argument("--dry-run", action="store_true", help="connect, check and print the motions; move nothing")

@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from app.argtypes import positive_float, positive_int
 from app.commands.curl import add_common_arguments, pick_surface
 
 
@@ -24,9 +25,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "slide", help="surface-aware slide task: K slides, each learning the surface's friction",
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--target-distance", type=float, default=0.20, metavar="M",
+    parser.add_argument("--target-distance", type=positive_float, default=0.20, metavar="M",
                         help="target distance from the grasp point [m] (default 0.20)")
-    parser.add_argument("--shots", type=int, default=3, metavar="K", help="number of slides (default 3)")
+    parser.add_argument("--shots", type=positive_int, default=3, metavar="K", help="number of slides (default 3)")
     parser.add_argument("--material", metavar="CLASS",
                         help="prior: this class's friction (default: flat over the 8 classes)")
     parser.add_argument("--prior", choices=["perceived", "flat"], default="perceived",

@@ -10,18 +10,21 @@ from __future__ import annotations
 import argparse
 import json
 
+from app.argtypes import input_of, nonneg_int, output_file, positive_float, positive_int
+from perception.atomic import HDF5_DATASET, TORCH_CHECKPOINT
+
 
 def add_config_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--data", required=True, help="HDF5 dataset or folder of LMT108 WAVs")
+    parser.add_argument("--data", type=input_of(HDF5_DATASET, folder="a folder of LMT108 WAV files"), required=True, help="HDF5 dataset or folder of LMT108 WAVs")
     parser.add_argument("--config", default="default", help="config name in perception/configs or a .toml path")
     parser.add_argument("--modalities", nargs="+", help="override the config's modalities")
     from perception.models import available
     parser.add_argument("--model", choices=available(), metavar="NAME",
                         help="override the config's model: " + ", ".join(available()))
-    parser.add_argument("--seed", type=int, help="override the config's seed")
-    parser.add_argument("--epochs", type=int, help="override the config's epochs")
-    parser.add_argument("--lr", type=float, help="override the config's learning rate")
-    parser.add_argument("--threads", type=int, help="torch threads")
+    parser.add_argument("--seed", type=nonneg_int, help="override the config's seed")
+    parser.add_argument("--epochs", type=positive_int, help="override the config's epochs")
+    parser.add_argument("--lr", type=positive_float, help="override the config's learning rate")
+    parser.add_argument("--threads", type=positive_int, help="torch threads")
 
 
 def config_from_args(args: argparse.Namespace):
@@ -64,12 +67,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("train", help="train the material classifier and save a checkpoint",
                                    description=__doc__)
     add_config_arguments(parser)
-    parser.add_argument("--out", default="model.pt", help="checkpoint path (saved every epoch; default: %(default)s)")
+    parser.add_argument("--out", type=output_file(TORCH_CHECKPOINT), default="model.pt", help="checkpoint path (saved every epoch; default: %(default)s)")
     parser.add_argument("--resume", action="store_true", help="continue an interrupted run from --out")
     parser.add_argument("--slim", action="store_true",
                         help="final checkpoint without the optimizer/resume state (to ship a model; "
                              "it can be fine-tuned with --init-from but not resumed)")
-    parser.add_argument("--init-from", help="fine-tune from this pretrained checkpoint")
+    parser.add_argument("--init-from", type=input_of(TORCH_CHECKPOINT), help="fine-tune from this pretrained checkpoint")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--backend", choices=["auto", "gloo", "nccl"], default="auto",
                         help="process-group backend under torchrun (auto: nccl with CUDA, else gloo)")

@@ -17,19 +17,22 @@ from __future__ import annotations
 import argparse
 import json
 
+from app.argtypes import nonneg_int, output_file
+from perception.atomic import TORCH_CHECKPOINT
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "train-force", help="build the Kerzel network of the force-sensor pipeline (curl --sensor force)",
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", default="perception/weights/kerzel_sim_force.pt",
+    parser.add_argument("--out", type=output_file(TORCH_CHECKPOINT), default="perception/weights/kerzel_sim_force.pt",
                         help="checkpoint path (default: %(default)s, the shipped one)")
-    parser.add_argument("--seed", type=int, default=0, help="data, split and training seed (default 0)")
+    parser.add_argument("--seed", type=nonneg_int, default=0, help="data, split and training seed (default 0)")
     parser.add_argument("--config", default="kerzel_fast", help="Kerzel config (default: %(default)s)")
     parser.add_argument("--evaluate", action="store_true",
                         help="measure it on fresh bulk and arm explorations (seen / unseen) and write "
                              "the JSON metadata next to the checkpoint")
-    parser.add_argument("--eval-seed", type=int, default=7, help="seed of the evaluation explorations (default 7)")
+    parser.add_argument("--eval-seed", type=nonneg_int, default=7, help="seed of the evaluation explorations (default 7)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.set_defaults(func=run)
 

@@ -18,6 +18,9 @@ from __future__ import annotations
 import argparse
 import json
 
+from app.argtypes import input_of, nonneg_int, output_file, positive_int
+from perception.atomic import FRICTION_MAP, TORCH_CHECKPOINT
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     from app.simdata.friction_map import CALIBRATION_DRAW_SEED, CALIBRATION_PER_CATEGORY
@@ -25,17 +28,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "train-friction", help="fit the swipe friction map of the fused friction belief (curl --friction fused)",
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", default="perception/weights/friction_map.json",
+    parser.add_argument("--out", type=output_file(FRICTION_MAP), default="perception/weights/friction_map.json",
                         help="where the map goes (default: %(default)s, the shipped one)")
-    parser.add_argument("--per-category", type=int, default=CALIBRATION_PER_CATEGORY,
+    parser.add_argument("--per-category", type=positive_int, default=CALIBRATION_PER_CATEGORY,
                         help="drawn calibration materials per category (default %(default)s)")
-    parser.add_argument("--seed", type=int, default=CALIBRATION_DRAW_SEED,
+    parser.add_argument("--seed", type=nonneg_int, default=CALIBRATION_DRAW_SEED,
                         help="draw_unseen seed of the calibration materials (default %(default)s, reserved)")
-    parser.add_argument("--probe-per-category", type=int, default=6,
+    parser.add_argument("--probe-per-category", type=nonneg_int, default=6,
                         help="drawn materials per category the probe slide is calibrated on (0: no probe)")
     parser.add_argument("--probe-mode", choices=["arm", "block"], default="arm",
                         help="how the calibration probes are delivered (default arm, as the main job)")
-    parser.add_argument("--classifier", default=None, help="MTCNN checkpoint (default: the shipped one)")
+    parser.add_argument("--classifier", type=input_of(TORCH_CHECKPOINT), default=None, help="MTCNN checkpoint (default: the shipped one)")
     parser.add_argument("--json", action="store_true", help="print the fit's report as JSON")
     parser.set_defaults(func=run)
 

@@ -55,7 +55,7 @@ def test_same_seed_same_data_other_seed_other_materials(tmp_path):
 
 def test_bad_arguments_are_refused_clearly(tmp_path, capsys):
     assert main(["generate", "--out", str(tmp_path / "x.h5"), "--takes", "0"]) == 2
-    assert "--takes 0" in capsys.readouterr().err
+    assert "argument --takes: '0' is too small; expected an integer >= 1" in capsys.readouterr().err
     assert main(["generate", "--out", str(tmp_path / "x.h5"), "--category", "cheese"]) == 2
     err = capsys.readouterr().err
     assert "cheese" in err and "metals" in err
