@@ -76,8 +76,8 @@ def read_wav(path: str | Path) -> tuple[np.ndarray, float]:
     """Samples scaled to [-1, 1] (integer PCM) and the rate [Hz]; stereo is refused, not mixed down."""
     try:
         rate, data = wavfile.read(str(path))
-    except (ValueError, OSError) as exc:
-        raise ImportError_(f"file {path}: not a readable WAV ({exc})") from None
+    except Exception as exc:          # scipy's parser fails on foreign bytes in many ways (even UnboundLocalError)
+        raise ImportError_(f"file {path}: not a readable WAV ({type(exc).__name__}: {exc})") from None
     if data.ndim != 1:
         raise ImportError_(f"file {path}: {data.shape[1]} channels; expected a mono WAV")
     if np.issubdtype(data.dtype, np.integer):
@@ -210,9 +210,19 @@ RATE_TOLERANCE = 0.01
 DURATION_TOLERANCE_S = 0.02
 
 
+def _csv_rows(p: Path) -> list[list[str]]:
+    """The non-blank rows of a CSV file; a file that is not UTF-8 text or not CSV is refused."""
+    try:
+        with open(p, newline="", encoding="utf-8") as fh:
+            return [r for r in csv.reader(fh) if r and any(c.strip() for c in r)]
+    except UnicodeDecodeError:
+        raise ImportError_(f"file {p}: not text (not UTF-8); expected a CSV table") from None
+    except csv.Error as exc:
+        raise ImportError_(f"file {p}: not a CSV table ({exc})") from None
+
+
 def _read_table(p: Path) -> tuple[list[str], np.ndarray]:
-    with open(p, newline="") as fh:
-        rows = [r for r in csv.reader(fh) if r and any(c.strip() for c in r)]
+    rows = _csv_rows(p)
     if len(rows) < 2:
         raise ImportError_(f"file {p}: {len(rows)} rows; expected a header and samples")
     header = [h.strip() for h in rows[0]]
@@ -329,8 +339,7 @@ def import_csv(folder: str | Path, rates_hz: Mapping[str, float] | None = None,
     if not files:
         raise ImportError_(f"{folder}: no CSV files match {pattern!r}")
     if layout == "auto":
-        with open(files[0], newline="") as fh:
-            header = [h.strip() for h in next(csv.reader(fh), [])]
+        header = [h.strip() for h in next(iter(_csv_rows(files[0])), [])]
         if {"recording", "modality", "value"} <= set(header):
             layout = "long"
         elif all(len(p.name.split(".")) >= 3 for p in files):
@@ -391,20 +400,29 @@ def _import_per_modality(files: list[Path], rates_hz: Mapping[str, float], label
             for name, sigs in sorted(groups.items())]
 
 
+LONG_COLUMNS = ("recording", "modality", "value")
+
+
 def _import_long(p: Path, rates_hz: Mapping[str, float], labels) -> list[Recording]:
-    with open(p, newline="") as fh:
-        reader = csv.DictReader(fh)
-        header = [h.strip() for h in (reader.fieldnames or [])]
-        tcol = next((c for c in header if c in _TIME_COLUMNS), None)
-        rows: dict[tuple[str, str], list[tuple[float, float]]] = {}
-        for k, row in enumerate(reader, start=2):
-            row = {kk.strip(): v for kk, v in row.items() if kk is not None}
-            try:
-                t = float(row[tcol]) if tcol else float(len(rows.get((row["recording"], row["modality"]), [])))
-                v = float(row["value"])
-            except (ValueError, TypeError) as exc:
-                raise ImportError_(f"file {p}, row {k}: non-numeric time/value ({exc})") from None
-            rows.setdefault((row["recording"].strip(), row["modality"].strip()), []).append((t, v))
+    table = _csv_rows(p)
+    header = [h.strip() for h in (table[0] if table else [])]
+    missing = [c for c in LONG_COLUMNS if c not in header]
+    if missing:
+        raise ImportError_(f"file {p}: a long table (--layout long) needs the columns recording, modality, "
+                           f"value (and time); missing {missing}, header is {header}")
+    tcol = next((c for c in header if c in _TIME_COLUMNS), None)
+    rows: dict[tuple[str, str], list[tuple[float, float]]] = {}
+    for k, cells in enumerate(table[1:], start=2):
+        if len(cells) != len(header):
+            raise ImportError_(f"file {p}, row {k}: {len(cells)} cells; expected {len(header)} as the header {header}")
+        row = dict(zip(header, cells))
+        key = (row["recording"].strip(), row["modality"].strip())
+        try:
+            t = float(row[tcol]) if tcol else float(len(rows.get(key, [])))
+            v = float(row["value"])
+        except ValueError as exc:
+            raise ImportError_(f"file {p}, row {k}: non-numeric time/value ({exc})") from None
+        rows.setdefault(key, []).append((t, v))
     groups: dict[str, dict[str, Signal]] = {}
     for (name, modality), tv in sorted(rows.items()):
         arr = np.array(tv, dtype=np.float64)

@@ -37,7 +37,6 @@ from __future__ import annotations
 import dataclasses
 import os
 import time
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -47,6 +46,7 @@ import numpy as np
 from perception.evaluation import classification_metrics
 from perception.recording import Recording
 from perception.training import CONFIG_DIR, Classifier, TrainConfig, train
+from reasoning.config_file import read_toml
 from reasoning.errors import ConfigError
 
 __all__ = [
@@ -133,8 +133,7 @@ def load_kerzel_config(name_or_path: str | os.PathLike = "kerzel", **overrides) 
     if not p.exists():
         known = sorted(q.stem for q in CONFIG_DIR.glob("kerzel*.toml"))
         raise ConfigError(f"Kerzel config {str(name_or_path)!r} not found; known: {known} or a path to a .toml")
-    with open(p, "rb") as fh:
-        d = tomllib.load(fh)
+    d = read_toml(p, "Kerzel config")
     d.pop("description", None)
     k = d.pop("kerzel", {})
     kfields = {f.name for f in dataclasses.fields(KerzelSettings)}

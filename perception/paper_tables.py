@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import tempfile
 import time
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -35,6 +34,7 @@ from perception.grid import GridWork, light_recordings, load_results, make_cells
 from perception.recording import Recording
 from perception.training import CONFIG_DIR, TrainConfig, compute_features, labels_of
 from perception.models.mtcnn import conv_flops
+from reasoning.config_file import read_toml
 from reasoning.errors import ConfigError
 
 __all__ = ["GridConfig", "load_grid", "method_config", "count_params", "count_flops", "run_tables",
@@ -97,8 +97,7 @@ def load_grid(name_or_path: str | Path = "paper_tables") -> GridConfig:
     if not p.exists():
         known = sorted(q.stem for q in CONFIG_DIR.glob("paper_tables*.toml"))
         raise ConfigError(f"grid {str(name_or_path)!r} not found; known grids: {known} or a path to a .toml")
-    with open(p, "rb") as fh:
-        d = tomllib.load(fh)
+    d = read_toml(p, "grid")
     for key in ("train", "features", "methods", "tables"):
         if key not in d:
             raise ConfigError(f"grid {p}: lacks the [{key}] table")

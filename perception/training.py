@@ -26,7 +26,6 @@ from __future__ import annotations
 import copy
 import dataclasses
 import os
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -45,6 +44,7 @@ from perception.features import FeatureConfig, extract
 from perception.probability import expected_calibration_error, fit_temperature, softmax
 from perception.provenance import provenance_of, training_provenance
 from perception.recording import Recording
+from reasoning.config_file import read_toml
 from reasoning.errors import ConfigError
 
 __all__ = [
@@ -158,8 +158,7 @@ def load_config(name_or_path: str | os.PathLike = "default", **overrides) -> Tra
     if not p.exists():
         known = sorted(q.stem for q in CONFIG_DIR.glob("*.toml"))
         raise ConfigError(f"config {str(name_or_path)!r} not found; known configs: {known} or a path to a .toml")
-    with open(p, "rb") as fh:
-        d = tomllib.load(fh)
+    d = read_toml(p, "config")
     d.pop("description", None)
     d.update({k: v for k, v in overrides.items() if v is not None})
     if "features" in d and isinstance(d["features"], dict):

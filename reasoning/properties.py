@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
+from reasoning.config_file import read_toml
 from reasoning.errors import ConfigError, UnknownNameError
 
 __all__ = [
@@ -148,12 +148,7 @@ def load_table(path: str | Path | None = None) -> PropertyTable:
     if path is None:
         path = os.environ.get("CURLBOT_MATERIALS") or DEFAULT_TABLE_PATH
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"material table {path} does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"material table {path} is not valid TOML: {exc}") from None
+    data = read_toml(path, "material table")
     raw_classes = data.get("classes")
     if not isinstance(raw_classes, dict) or not raw_classes:
         raise ConfigError(f"{path}: no [classes.NAME] tables")

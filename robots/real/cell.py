@@ -52,6 +52,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from reasoning.config_file import read_toml
 from reasoning.errors import ConfigError, CurlbotError
 from robots.cell import Frame, LaneView, NoiseModel, Patch, SensorStreams, ShotLog, Stream, SwipeSite, \
     ToolGeometry, clear_view
@@ -245,10 +246,7 @@ def load_real_cell(path: str | Path | None = None, **overrides) -> RealCellConfi
     path = Path(path) if path is not None else DEFAULT_REAL_CELL
     if not path.exists():
         raise ConfigError(f"no real-cell file at {path}; copy {DEFAULT_REAL_CELL} and edit it")
-    try:
-        raw = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML ({exc})") from exc
+    raw = read_toml(path, "real-cell file")
     unknown = sorted(k for k in raw if k not in ALL_SECTIONS)
     if unknown:
         raise ConfigError(f"{path}: unknown sections or top-level keys {unknown}; valid sections: "
