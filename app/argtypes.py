@@ -65,6 +65,7 @@ def int_at_least(lo: int):
     def parse(text: str) -> int:
         return _int(text, f"an integer >= {lo}", lo)
     parse.__name__ = "int_at_least"
+    parse.lo = lo
     return parse
 
 

@@ -135,8 +135,8 @@ def check_replaceable(path: str | os.PathLike, kind: FileKind) -> Path:
         raise OutputFileError(f"{path} exists and cannot be read ({exc.strerror}); expected {kind.what} "
                               "to replace") from None
     if not ours:
-        raise OutputFileError(f"{path} exists and is not {kind.what}; refusing to replace it "
-                              "(move it or choose another path)")
+        raise OutputFileError(f"{path} exists and is not {kind.what}: refusing to replace it; expected a new "
+                              f"path or {kind.what}")
     return path
 
 

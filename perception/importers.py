@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import csv
 import re
+import warnings
 from pathlib import Path
 from typing import Callable, Mapping
 
@@ -31,6 +32,7 @@ from perception.recording import MODALITIES, Recording, RecordingError, Signal
 
 __all__ = [
     "LMT108_GROUPS",
+    "label_entry",
     "lmt108_labels",
     "read_wav",
     "dft321",
@@ -75,9 +77,12 @@ def lmt108_labels(stem: str) -> dict:
 def read_wav(path: str | Path) -> tuple[np.ndarray, float]:
     """Samples scaled to [-1, 1] (integer PCM) and the rate [Hz]; stereo is refused, not mixed down."""
     try:
-        rate, data = wavfile.read(str(path))
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", wavfile.WavFileWarning)     # a truncated file: refused, not cut short
+            rate, data = wavfile.read(str(path))
     except Exception as exc:          # scipy's parser fails on foreign bytes in many ways (even UnboundLocalError)
-        raise ImportError_(f"file {path}: not a readable WAV ({type(exc).__name__}: {exc})") from None
+        raise ImportError_(f"file {path}: not a readable WAV ({type(exc).__name__}: {exc}); expected a PCM "
+                           "WAV file") from None
     if data.ndim != 1:
         raise ImportError_(f"file {path}: {data.shape[1]} channels; expected a mono WAV")
     if np.issubdtype(data.dtype, np.integer):
@@ -100,14 +105,25 @@ def dft321(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
     return np.fft.irfft(mag * np.exp(1j * phase), n=len(x))
 
 
+def label_entry(stem: str, value) -> dict:
+    """One entry of a labels mapping: a category name, or {surface, category, material} strings
+    (the surface defaults to the file stem)."""
+    if isinstance(value, str):
+        return {"surface": stem, "category": value}
+    fields = ("surface", "category", "material")
+    if not (isinstance(value, Mapping) and all(isinstance(value.get(k, ""), str) for k in fields)):
+        raise ImportError_(f"label of {stem!r} is {value!r}; expected a category name or an object "
+                           '{"surface": ..., "category": ..., "material": ...} of strings')
+    return {"surface": stem, **value}
+
+
 def _labels(stem: str, labels) -> dict:
     if labels is None or labels == "lmt108":
         return lmt108_labels(stem)
     if callable(labels):
         return dict(labels(stem))
     if stem in labels:
-        v = labels[stem]
-        return {"surface": stem, "category": v} if isinstance(v, str) else dict(v)
+        return label_entry(stem, labels[stem])
     raise ImportError_(f"file {stem!r}: no label in the mapping; mapping has {len(labels)} entries "
                        f"(e.g. {sorted(labels)[:3]})")
 
@@ -120,7 +136,7 @@ def import_wav_folder(folder: str | Path, labels: Mapping | Callable | str | Non
         raise ImportError_(f"folder {folder}: does not exist; expected a folder of WAV files")
     files = sorted(folder.glob(pattern))
     if not files:
-        raise ImportError_(f"folder {folder}: no files match {pattern!r}")
+        raise ImportError_(f"folder {folder}: no files match {pattern!r}; expected a folder of WAV files")
     out = []
     for p in files:
         data, rate = read_wav(p)
@@ -186,7 +202,8 @@ def import_lmt108(root: str | Path, accel_rate_hz: float = LMT108_ACCEL_RATE_HZ,
             continue
         takes.setdefault(_key(p.stem), {})["friction"] = Signal(_read_txt(p), fric_rate_hz, "N")
     if not takes:
-        raise ImportError_(f"folder {root}: no SoundScans/AccelScansComponents/FricScans files found")
+        raise ImportError_(f"folder {root}: no SoundScans/AccelScansComponents/FricScans files found; expected "
+                           "the LMT108 folder layout")
     mods = sorted({m for t in takes.values() for m in t})
     out = []
     for (tex, take), sigs in sorted(takes.items()):
@@ -337,7 +354,7 @@ def import_csv(folder: str | Path, rates_hz: Mapping[str, float] | None = None,
         raise ImportError_(f"CSV layout {layout!r}; expected one of {CSV_LAYOUTS}")
     files = sorted(folder.glob(pattern)) if folder.is_dir() else ([folder] if folder.is_file() else [])
     if not files:
-        raise ImportError_(f"{folder}: no CSV files match {pattern!r}")
+        raise ImportError_(f"{folder}: no CSV files match {pattern!r}; expected a CSV file or a folder of them")
     if layout == "auto":
         header = [h.strip() for h in next(iter(_csv_rows(files[0])), [])]
         if {"recording", "modality", "value"} <= set(header):
@@ -354,6 +371,8 @@ def import_csv(folder: str | Path, rates_hz: Mapping[str, float] | None = None,
         out = _import_per_modality(files, rates_hz, labels)
     else:
         out = [_import_wide(p, rates_hz, labels) for p in files]
+    if not out:
+        raise ImportError_(f"{folder}: the CSV files hold no samples; expected a header and rows of numbers")
     _same_rates(out, str(folder))
     return out
 
@@ -408,8 +427,8 @@ def _import_long(p: Path, rates_hz: Mapping[str, float], labels) -> list[Recordi
     header = [h.strip() for h in (table[0] if table else [])]
     missing = [c for c in LONG_COLUMNS if c not in header]
     if missing:
-        raise ImportError_(f"file {p}: a long table (--layout long) needs the columns recording, modality, "
-                           f"value (and time); missing {missing}, header is {header}")
+        raise ImportError_(f"file {p}: missing columns {missing} (header {header}); expected a long table "
+                           "(--layout long) with the columns recording, modality, value (and time)")
     tcol = next((c for c in header if c in _TIME_COLUMNS), None)
     rows: dict[tuple[str, str], list[tuple[float, float]]] = {}
     for k, cells in enumerate(table[1:], start=2):

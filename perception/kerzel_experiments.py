@@ -132,7 +132,7 @@ def load_kerzel_config(name_or_path: str | os.PathLike = "kerzel", **overrides) 
         p = CONFIG_DIR / f"{name_or_path}.toml"
     if not p.exists():
         known = sorted(q.stem for q in CONFIG_DIR.glob("kerzel*.toml"))
-        raise ConfigError(f"Kerzel config {str(name_or_path)!r} not found; known: {known} or a path to a .toml")
+        raise ConfigError(f"Kerzel config {str(name_or_path)!r} not found; expected one of {known} or a path to a .toml")
     d = read_toml(p, "Kerzel config")
     d.pop("description", None)
     k = d.pop("kerzel", {})
@@ -143,9 +143,12 @@ def load_kerzel_config(name_or_path: str | os.PathLike = "kerzel", **overrides) 
         (k if key in kfields else d)[key] = v
     unknown = set(k) - kfields
     if unknown:
-        raise ConfigError(f"unknown [kerzel] settings {sorted(unknown)}; known: {sorted(kfields)}")
+        raise ConfigError(f"Kerzel config {p}: unknown [kerzel] settings {sorted(unknown)}; known: {sorted(kfields)}")
     ks = KerzelSettings(**k)
-    cfg = TrainConfig.from_dict(d)
+    try:
+        cfg = TrainConfig.from_dict(d)
+    except ConfigError as exc:
+        raise ConfigError(f"Kerzel config {p}: {exc}") from None
     if not ks.early_stopping:  # TOML has no null: the paper's setting runs every epoch
         cfg = dataclasses.replace(cfg, patience=None)
     return cfg, ks

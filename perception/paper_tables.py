@@ -96,11 +96,12 @@ def load_grid(name_or_path: str | Path = "paper_tables") -> GridConfig:
         p = CONFIG_DIR / f"{name_or_path}.toml"
     if not p.exists():
         known = sorted(q.stem for q in CONFIG_DIR.glob("paper_tables*.toml"))
-        raise ConfigError(f"grid {str(name_or_path)!r} not found; known grids: {known} or a path to a .toml")
+        raise ConfigError(f"grid {str(name_or_path)!r} not found; expected a grid in {known} or a path to a .toml")
     d = read_toml(p, "grid")
     for key in ("train", "features", "methods", "tables"):
         if key not in d:
-            raise ConfigError(f"grid {p}: lacks the [{key}] table")
+            raise ConfigError(f"grid {p}: lacks the [{key}] table; expected [train], [features], [methods] "
+                              "and [tables]")
     feats = {k: FeatureConfig.from_dict(v) for k, v in d["features"].items()}
     available = models.available()
     for mname, m in d["methods"].items():

@@ -157,13 +157,17 @@ def load_config(name_or_path: str | os.PathLike = "default", **overrides) -> Tra
         p = CONFIG_DIR / f"{name_or_path}.toml"
     if not p.exists():
         known = sorted(q.stem for q in CONFIG_DIR.glob("*.toml"))
-        raise ConfigError(f"config {str(name_or_path)!r} not found; known configs: {known} or a path to a .toml")
+        raise ConfigError(f"config {str(name_or_path)!r} not found; expected a config name in {known} or a path "
+                          "to a .toml")
     d = read_toml(p, "config")
     d.pop("description", None)
     d.update({k: v for k, v in overrides.items() if v is not None})
-    if "features" in d and isinstance(d["features"], dict):
-        d["features"] = FeatureConfig.from_dict(d["features"])
-    return TrainConfig.from_dict(d)
+    try:
+        if "features" in d and isinstance(d["features"], dict):
+            d["features"] = FeatureConfig.from_dict(d["features"])
+        return TrainConfig.from_dict(d)
+    except ConfigError as exc:               # say which file the setting came from
+        raise ConfigError(f"config {p}: {exc}") from None
 
 
 def labels_of(recordings: Sequence[Recording], label: str) -> list[str]:

@@ -29,4 +29,4 @@ def read_toml(path: str | os.PathLike, what: str) -> dict:
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{what} {path} is not valid TOML: {exc}") from None
+        raise ConfigError(f"{what} {path} is not valid TOML ({exc}); expected a TOML file") from None

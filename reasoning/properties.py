@@ -151,7 +151,7 @@ def load_table(path: str | Path | None = None) -> PropertyTable:
     data = read_toml(path, "material table")
     raw_classes = data.get("classes")
     if not isinstance(raw_classes, dict) or not raw_classes:
-        raise ConfigError(f"{path}: no [classes.NAME] tables")
+        raise ConfigError(f"{path}: no [classes.NAME] tables; expected a material table (reasoning/materials.toml)")
     classes = {name: _parse_class(path, name, raw) for name, raw in raw_classes.items()}
     missing = [c for c in CLASSES if c not in classes]
     if missing:

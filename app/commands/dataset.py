@@ -28,6 +28,19 @@ def load_recordings(path: str | Path, modalities: list[str] | None = None):
     raise ConfigError(f"data {str(path)!r}: expected an .h5 dataset or a folder of WAV files")
 
 
+def labels_file(text: str) -> dict:
+    """--labels: a JSON object file stem -> category name or {surface, category, material}."""
+    from perception.importers import ImportError_, label_entry
+
+    doc = json_object_file(text)
+    for stem, value in doc.items():
+        try:
+            label_entry(stem, value)
+        except ImportError_ as exc:
+            raise argparse.ArgumentTypeError(f"{text}: {exc}") from None
+    return doc
+
+
 def _import(args: argparse.Namespace) -> int:
     from perception.dataset import append_recordings, write_dataset
     from perception.importers import import_csv, import_lmt108, import_wav_folder
@@ -60,7 +73,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     imp.add_argument("source", type=input_path, help="source folder (or CSV file)")
     imp.add_argument("--out", type=output_file(HDF5_DATASET), required=True, help="HDF5 dataset to write")
     imp.add_argument("--append", action="store_true", help="append to an existing dataset")
-    imp.add_argument("--labels", type=json_object_file, help="JSON mapping file stem -> category (or {surface, category, material})")
+    imp.add_argument("--labels", type=labels_file, help="JSON mapping file stem -> category (or {surface, category, material})")
     imp.add_argument("--modality", default="sound", help="modality of WAV files (default: %(default)s)")
     imp.add_argument("--rate", type=modality_rate, action="append",
                      help="CSV: MODALITY=HZ, the rate of a modality whose file has no time column (repeatable)")
