@@ -42,9 +42,21 @@ def digest(path: Path) -> dict:
 
 
 @pytest.fixture
+def one_parser(monkeypatch):
+    """`main` reuses one parser (argparse keeps no state between parses): building it for each of
+    hundreds of cases would dominate the suite's time."""
+    import app.cli
+
+    parser = app.cli.build_parser()
+    monkeypatch.setattr(app.cli, "build_parser", lambda: parser)
+    return parser
+
+
+@pytest.fixture
 def nothing_runs(monkeypatch):
     """Every way a command starts real work raises `Started`: a PyBullet connection (any
-    simulation), the simulated cell, the bulk swipe generator, Kerzel's explorations, training."""
+    simulation), the simulated cell, a connection to a real arm, the bulk swipe generator,
+    training and cross-validation."""
     import pybullet
 
     import app.simdata.swipes
@@ -57,7 +69,10 @@ def nothing_runs(monkeypatch):
             raise Started(f"{what} was called for an input that should have been refused first")
         return refuse
 
+    import app.commands.real_job
+
     monkeypatch.setattr(pybullet, "connect", started("pybullet.connect"))
+    monkeypatch.setattr(app.commands.real_job, "_connect_ur5", started("a connection to a real UR5"))
     monkeypatch.setattr(robots.sim.cell.SimCell, "build", classmethod(lambda cls, *a, **k: started("SimCell.build")()))
     monkeypatch.setattr(app.simdata.swipes, "generate", started("app.simdata.swipes.generate"))
     monkeypatch.setattr(perception.training, "train", started("perception.training.train"))
