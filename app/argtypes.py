@@ -18,6 +18,9 @@ import json
 import math
 from pathlib import Path
 
+from perception.atomic import check_output_dir, check_replaceable
+from reasoning.errors import OutputFileError
+
 __all__ = [
     "nonneg_int", "positive_int", "int_at_least", "positive_float", "nonneg_float", "fraction", "finite_float",
     "input_file", "input_of", "input_path", "json_object_file", "modality_rate", "output_file", "output_dir",
@@ -161,36 +164,29 @@ def modality_rate(text: str) -> tuple[str, float]:
     return name.strip(), hz
 
 
+def _refusing(check, name: str):
+    """An argparse type running `check(text)`, its `OutputFileError` becoming argparse's message."""
+    def parse(text: str) -> str:
+        try:
+            check(text)
+        except OutputFileError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+        return text
+    parse.__name__ = name
+    return parse
+
+
 def output_file(kind, none: str | None = None):
     """The type of a flag naming an output file of `kind` (a `perception.atomic.FileKind`):
     refused when the path is a folder or an existing file of another format. `none` (e.g.
     "none") is a word that means "do not write" and is passed through."""
-    def parse(text: str) -> str:
-        from perception.atomic import check_replaceable
-        from reasoning.errors import OutputFileError
-
-        if none is not None and text.lower() == none:
-            return text
-        try:
+    def check(text: str) -> None:
+        if none is None or text.lower() != none:
             check_replaceable(text, kind)
-        except OutputFileError as exc:
-            raise argparse.ArgumentTypeError(str(exc)) from None
-        return text
-    parse.__name__ = "output_file"
-    return parse
+    return _refusing(check, "output_file")
 
 
 def output_dir(contents: dict | None = None):
     """The type of a flag naming an output folder: refused when it is a file, or when one of the
     files the command writes into it (`contents`: name -> `FileKind`) is there and of another format."""
-    def parse(text: str) -> str:
-        from perception.atomic import check_output_dir
-        from reasoning.errors import OutputFileError
-
-        try:
-            check_output_dir(text, contents)
-        except OutputFileError as exc:
-            raise argparse.ArgumentTypeError(str(exc)) from None
-        return text
-    parse.__name__ = "output_dir"
-    return parse
+    return _refusing(lambda text: check_output_dir(text, contents), "output_dir")

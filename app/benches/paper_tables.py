@@ -28,7 +28,7 @@ import json
 import time
 from pathlib import Path
 
-from app.argtypes import input_of, output_dir, output_file, positive_int
+from app.argtypes import input_of, int_at_least, output_dir, output_file, positive_int
 from perception.atomic import HDF5_DATASET, PAPER_TABLES_MARKDOWN
 
 NAME = "paper-tables"
@@ -47,7 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--methods", nargs="+", default=None, help="only these methods of the grid")
     parser.add_argument("--modsets", nargs="+", default=None, metavar="SET",
                         help="only these modality sets, in the paper's letters (e.g. S S+F+N S+A+F+N)")
-    parser.add_argument("--folds", type=positive_int, default=None, help="k of the unknown-material folds (default: the grid's)")
+    parser.add_argument("--folds", type=int_at_least(2), default=None, help="k of the unknown-material folds (default: the grid's)")
     parser.add_argument("--max-folds", type=positive_int, default=None,
                         help="run only the first N folds (a timing sample; accuracies then pool those folds only)")
     parser.add_argument("--markdown", type=output_file(PAPER_TABLES_MARKDOWN), default=None, help="write the tables as Markdown to this file")

@@ -11,7 +11,7 @@ import dataclasses
 import json
 from pathlib import Path
 
-from app.argtypes import input_of, nonneg_int, output_dir, positive_int
+from app.argtypes import input_of, int_at_least, nonneg_int, output_dir, positive_int
 from perception.atomic import METRICS_JSON, PNG, TORCH_CHECKPOINT, write_text_atomically
 from app.commands.train import add_config_arguments, config_from_args
 
@@ -138,7 +138,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="override the config's label (e.g. surface: one class per texture)")
     parser.add_argument("--test-takes", type=nonneg_int, nargs="+", metavar="K",
                         help="known: test on these take numbers (LMT108: 9 10), train on the others")
-    parser.add_argument("--folds", type=positive_int, default=5, help="k of the k-fold (default: %(default)s)")
+    parser.add_argument("--folds", type=int_at_least(2), default=5, help="k of the k-fold (default: %(default)s)")
     parser.add_argument("--split-seed", type=nonneg_int, default=0, help="seed of the material partition")
     parser.add_argument("--repeats", type=positive_int, default=1, help="known: random splits")
     parser.add_argument("--seeds", type=positive_int, default=1, help="training repeats with seeds 0..N-1")

@@ -41,7 +41,10 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from app.force_data import build_force_classifier, evaluate_force_classifier, write_metadata
+    from perception.atomic import CHECKPOINT_METADATA, check_replaceable
 
+    if args.evaluate:                       # the metadata JSON beside the checkpoint: checked before training
+        check_replaceable(Path(args.out).with_suffix(".json"), CHECKPOINT_METADATA)
     kc, info = build_force_classifier(args.out, seed=args.seed, config=args.config)
     out = {"checkpoint": args.out, "size_bytes": Path(args.out).stat().st_size, **info}
     out.pop("trained_materials")

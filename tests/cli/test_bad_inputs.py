@@ -169,6 +169,23 @@ def _truncated(src: Path, dst: Path) -> Path:
     return dst
 
 
+#: kind -> bad file -> (name, content): the text-file part of each corpus
+TEXT_CORPUS = {
+    "calibration": {"truncated": ("half.json", '{"format": 1, "K": [[500, 0, 320], [0, 5'),
+                    "other_json": ("other.json", '{"format": 1, "accuracy": 0.9}')},
+    "friction_map": {"truncated": ("half.json", '{"format": 1, "model": {"alpha"'),
+                     "calibration_not_map": ("cal.json", json.dumps({"format": 1, "K": [], "dist": [],
+                                                                    "fingerprint": "", "T_base_cam": []}))},
+    "toml": {"invalid": ("bad.toml", "this is = = not toml [[\n"),
+             "truncated": ("half.toml", "[classes.wood]\nmu_kinetic = [0.3, "),
+             "unknown_keys": ("unknown.toml", "colour = 'blue'\n")},
+    "labels": {"truncated": ("half.json", '{"wood__oak__1": "wo'), "a_list": ("list.json", '["wood"]'),
+               "wrong_type": ("number.json", '{"wood__oak__1": 5}')},
+    "csv": {"truncated": ("half.csv", "time,pressure\n0,1\n0.01,"), "header_only": ("header.csv", "time,pressure\n"),
+            "not_numbers": ("words.csv", "time,pressure\nzero,one\nhalf,two\n")},
+}
+
+
 def _corpus(tmp_path: Path, good: Path, kind: str) -> dict[str, Path]:
     """Bad files for an input of `kind`, each named by what is wrong with it."""
     import torch
@@ -191,50 +208,20 @@ def _corpus(tmp_path: Path, good: Path, kind: str) -> dict[str, Path]:
         (c / "ok.pt").unlink()
         bad["dataset_not_checkpoint"] = c / "data.pt"
         bad["dataset_not_checkpoint"].write_bytes((good / "data.h5").read_bytes())
-    elif kind == "calibration":
-        bad["truncated"] = c / "half.json"
-        bad["truncated"].write_text('{"format": 1, "K": [[500, 0, 320], [0, 5')
-        bad["other_json"] = c / "other.json"
-        bad["other_json"].write_text('{"format": 1, "accuracy": 0.9}')
-    elif kind == "friction_map":
-        bad["truncated"] = c / "half.json"
-        bad["truncated"].write_text('{"format": 1, "model": {"alpha"')
-        bad["calibration_not_map"] = c / "cal.json"
-        bad["calibration_not_map"].write_text(json.dumps({"format": 1, "K": [], "dist": [], "fingerprint": "",
-                                                          "T_base_cam": []}))
-    elif kind == "toml":
-        bad["invalid"] = c / "bad.toml"
-        bad["invalid"].write_text("this is = = not toml [[\n")
-        bad["truncated"] = c / "half.toml"
-        bad["truncated"].write_text('[classes.wood]\nmu_kinetic = [0.3, ')
-        bad["unknown_keys"] = c / "unknown.toml"
-        bad["unknown_keys"].write_text("colour = 'blue'\n")
-    elif kind == "labels":
-        bad["truncated"] = c / "half.json"
-        bad["truncated"].write_text('{"wood__oak__1": "wo')
-        bad["a_list"] = c / "list.json"
-        bad["a_list"].write_text('["wood"]')
-        bad["wrong_type"] = c / "number.json"
-        bad["wrong_type"].write_text('{"wood__oak__1": 5}')
     elif kind == "csv":
-        bad["truncated"] = c / "half.csv"
-        bad["truncated"].write_text("time,pressure\n0,1\n0.01,")
-        bad["header_only"] = c / "header.csv"
-        bad["header_only"].write_text("time,pressure\n")
-        bad["not_numbers"] = c / "words.csv"
-        bad["not_numbers"].write_text("time,pressure\nzero,one\nhalf,two\n")
         bad["folder_of_binary"] = c / "bin_csvs"
         bad["folder_of_binary"].mkdir()
         (bad["folder_of_binary"] / "wood__oak__1.csv").write_bytes(bytes(range(256)) * 4)
-    elif kind == "wav_folder":
+    for what, (name, text) in TEXT_CORPUS.get(kind, {}).items():
+        bad[what] = c / name
+        bad[what].write_text(text)
+    if kind == "wav_folder":
         for name in ("truncated", "text_as_wav"):
             bad[name] = c / name
             bad[name].mkdir()
         _truncated(good / "G1EpoxyRasterPlate_Movement_X_train1.wav", bad["truncated"] / "G1Epoxy_train1.wav")
         (bad["text_as_wav"] / "G1Epoxy_train1.wav").write_bytes(NOTES)
-        del bad["text"], bad["binary"], bad["empty"]     # files where a folder is expected: below
-        bad["a_file"] = c / "notes.txt"
-        bad["a_file"].write_bytes(NOTES)
+        del bad["binary"], bad["empty"]      # a folder is expected: one file given instead (the notes) is enough
     return bad
 
 
