@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import csv
 import re
+import warnings
 from pathlib import Path
 from typing import Callable, Mapping
 
@@ -31,6 +32,7 @@ from perception.recording import MODALITIES, Recording, RecordingError, Signal
 
 __all__ = [
     "LMT108_GROUPS",
+    "label_entry",
     "lmt108_labels",
     "read_wav",
     "dft321",
@@ -75,9 +77,12 @@ def lmt108_labels(stem: str) -> dict:
 def read_wav(path: str | Path) -> tuple[np.ndarray, float]:
     """Samples scaled to [-1, 1] (integer PCM) and the rate [Hz]; stereo is refused, not mixed down."""
     try:
-        rate, data = wavfile.read(str(path))
-    except (ValueError, OSError) as exc:
-        raise ImportError_(f"file {path}: not a readable WAV ({exc})") from None
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", wavfile.WavFileWarning)     # a truncated file: refused, not cut short
+            rate, data = wavfile.read(str(path))
+    except Exception as exc:          # scipy's parser fails on foreign bytes in many ways (even UnboundLocalError)
+        raise ImportError_(f"file {path}: not a readable WAV ({type(exc).__name__}: {exc}); expected a PCM "
+                           "WAV file") from None
     if data.ndim != 1:
         raise ImportError_(f"file {path}: {data.shape[1]} channels; expected a mono WAV")
     if np.issubdtype(data.dtype, np.integer):
@@ -100,14 +105,25 @@ def dft321(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
     return np.fft.irfft(mag * np.exp(1j * phase), n=len(x))
 
 
+def label_entry(stem: str, value) -> dict:
+    """One entry of a labels mapping: a category name, or {surface, category, material} strings
+    (the surface defaults to the file stem)."""
+    if isinstance(value, str):
+        return {"surface": stem, "category": value}
+    fields = ("surface", "category", "material")
+    if not (isinstance(value, Mapping) and all(isinstance(value.get(k, ""), str) for k in fields)):
+        raise ImportError_(f"label of {stem!r} is {value!r}; expected a category name or an object "
+                           '{"surface": ..., "category": ..., "material": ...} of strings')
+    return {"surface": stem, **value}
+
+
 def _labels(stem: str, labels) -> dict:
     if labels is None or labels == "lmt108":
         return lmt108_labels(stem)
     if callable(labels):
         return dict(labels(stem))
     if stem in labels:
-        v = labels[stem]
-        return {"surface": stem, "category": v} if isinstance(v, str) else dict(v)
+        return label_entry(stem, labels[stem])
     raise ImportError_(f"file {stem!r}: no label in the mapping; mapping has {len(labels)} entries "
                        f"(e.g. {sorted(labels)[:3]})")
 
@@ -120,7 +136,7 @@ def import_wav_folder(folder: str | Path, labels: Mapping | Callable | str | Non
         raise ImportError_(f"folder {folder}: does not exist; expected a folder of WAV files")
     files = sorted(folder.glob(pattern))
     if not files:
-        raise ImportError_(f"folder {folder}: no files match {pattern!r}")
+        raise ImportError_(f"folder {folder}: no files match {pattern!r}; expected a folder of WAV files")
     out = []
     for p in files:
         data, rate = read_wav(p)
@@ -186,7 +202,8 @@ def import_lmt108(root: str | Path, accel_rate_hz: float = LMT108_ACCEL_RATE_HZ,
             continue
         takes.setdefault(_key(p.stem), {})["friction"] = Signal(_read_txt(p), fric_rate_hz, "N")
     if not takes:
-        raise ImportError_(f"folder {root}: no SoundScans/AccelScansComponents/FricScans files found")
+        raise ImportError_(f"folder {root}: no SoundScans/AccelScansComponents/FricScans files found; expected "
+                           "the LMT108 folder layout")
     mods = sorted({m for t in takes.values() for m in t})
     out = []
     for (tex, take), sigs in sorted(takes.items()):
@@ -210,9 +227,19 @@ RATE_TOLERANCE = 0.01
 DURATION_TOLERANCE_S = 0.02
 
 
+def _csv_rows(p: Path) -> list[list[str]]:
+    """The non-blank rows of a CSV file; a file that is not UTF-8 text or not CSV is refused."""
+    try:
+        with open(p, newline="", encoding="utf-8") as fh:
+            return [r for r in csv.reader(fh) if r and any(c.strip() for c in r)]
+    except UnicodeDecodeError:
+        raise ImportError_(f"file {p}: not text (not UTF-8); expected a CSV table") from None
+    except csv.Error as exc:
+        raise ImportError_(f"file {p}: not a CSV table ({exc})") from None
+
+
 def _read_table(p: Path) -> tuple[list[str], np.ndarray]:
-    with open(p, newline="") as fh:
-        rows = [r for r in csv.reader(fh) if r and any(c.strip() for c in r)]
+    rows = _csv_rows(p)
     if len(rows) < 2:
         raise ImportError_(f"file {p}: {len(rows)} rows; expected a header and samples")
     header = [h.strip() for h in rows[0]]
@@ -327,10 +354,9 @@ def import_csv(folder: str | Path, rates_hz: Mapping[str, float] | None = None,
         raise ImportError_(f"CSV layout {layout!r}; expected one of {CSV_LAYOUTS}")
     files = sorted(folder.glob(pattern)) if folder.is_dir() else ([folder] if folder.is_file() else [])
     if not files:
-        raise ImportError_(f"{folder}: no CSV files match {pattern!r}")
+        raise ImportError_(f"{folder}: no CSV files match {pattern!r}; expected a CSV file or a folder of them")
     if layout == "auto":
-        with open(files[0], newline="") as fh:
-            header = [h.strip() for h in next(csv.reader(fh), [])]
+        header = [h.strip() for h in next(iter(_csv_rows(files[0])), [])]
         if {"recording", "modality", "value"} <= set(header):
             layout = "long"
         elif all(len(p.name.split(".")) >= 3 for p in files):
@@ -345,6 +371,8 @@ def import_csv(folder: str | Path, rates_hz: Mapping[str, float] | None = None,
         out = _import_per_modality(files, rates_hz, labels)
     else:
         out = [_import_wide(p, rates_hz, labels) for p in files]
+    if not out:
+        raise ImportError_(f"{folder}: the CSV files hold no samples; expected a header and rows of numbers")
     _same_rates(out, str(folder))
     return out
 
@@ -391,20 +419,29 @@ def _import_per_modality(files: list[Path], rates_hz: Mapping[str, float], label
             for name, sigs in sorted(groups.items())]
 
 
+LONG_COLUMNS = ("recording", "modality", "value")
+
+
 def _import_long(p: Path, rates_hz: Mapping[str, float], labels) -> list[Recording]:
-    with open(p, newline="") as fh:
-        reader = csv.DictReader(fh)
-        header = [h.strip() for h in (reader.fieldnames or [])]
-        tcol = next((c for c in header if c in _TIME_COLUMNS), None)
-        rows: dict[tuple[str, str], list[tuple[float, float]]] = {}
-        for k, row in enumerate(reader, start=2):
-            row = {kk.strip(): v for kk, v in row.items() if kk is not None}
-            try:
-                t = float(row[tcol]) if tcol else float(len(rows.get((row["recording"], row["modality"]), [])))
-                v = float(row["value"])
-            except (ValueError, TypeError) as exc:
-                raise ImportError_(f"file {p}, row {k}: non-numeric time/value ({exc})") from None
-            rows.setdefault((row["recording"].strip(), row["modality"].strip()), []).append((t, v))
+    table = _csv_rows(p)
+    header = [h.strip() for h in (table[0] if table else [])]
+    missing = [c for c in LONG_COLUMNS if c not in header]
+    if missing:
+        raise ImportError_(f"file {p}: missing columns {missing} (header {header}); expected a long table "
+                           "(--layout long) with the columns recording, modality, value (and time)")
+    tcol = next((c for c in header if c in _TIME_COLUMNS), None)
+    rows: dict[tuple[str, str], list[tuple[float, float]]] = {}
+    for k, cells in enumerate(table[1:], start=2):
+        if len(cells) != len(header):
+            raise ImportError_(f"file {p}, row {k}: {len(cells)} cells; expected {len(header)} as the header {header}")
+        row = dict(zip(header, cells))
+        key = (row["recording"].strip(), row["modality"].strip())
+        try:
+            t = float(row[tcol]) if tcol else float(len(rows.get(key, [])))
+            v = float(row["value"])
+        except ValueError as exc:
+            raise ImportError_(f"file {p}, row {k}: non-numeric time/value ({exc})") from None
+        rows.setdefault(key, []).append((t, v))
     groups: dict[str, dict[str, Signal]] = {}
     for (name, modality), tv in sorted(rows.items()):
         arr = np.array(tv, dtype=np.float64)

@@ -37,7 +37,6 @@ from __future__ import annotations
 import dataclasses
 import os
 import time
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -47,6 +46,7 @@ import numpy as np
 from perception.evaluation import classification_metrics
 from perception.recording import Recording
 from perception.training import CONFIG_DIR, Classifier, TrainConfig, train
+from reasoning.config_file import read_toml
 from reasoning.errors import ConfigError
 
 __all__ = [
@@ -132,9 +132,8 @@ def load_kerzel_config(name_or_path: str | os.PathLike = "kerzel", **overrides) 
         p = CONFIG_DIR / f"{name_or_path}.toml"
     if not p.exists():
         known = sorted(q.stem for q in CONFIG_DIR.glob("kerzel*.toml"))
-        raise ConfigError(f"Kerzel config {str(name_or_path)!r} not found; known: {known} or a path to a .toml")
-    with open(p, "rb") as fh:
-        d = tomllib.load(fh)
+        raise ConfigError(f"Kerzel config {str(name_or_path)!r} not found; expected one of {known} or a path to a .toml")
+    d = read_toml(p, "Kerzel config")
     d.pop("description", None)
     k = d.pop("kerzel", {})
     kfields = {f.name for f in dataclasses.fields(KerzelSettings)}
@@ -144,9 +143,12 @@ def load_kerzel_config(name_or_path: str | os.PathLike = "kerzel", **overrides) 
         (k if key in kfields else d)[key] = v
     unknown = set(k) - kfields
     if unknown:
-        raise ConfigError(f"unknown [kerzel] settings {sorted(unknown)}; known: {sorted(kfields)}")
+        raise ConfigError(f"Kerzel config {p}: unknown [kerzel] settings {sorted(unknown)}; known: {sorted(kfields)}")
     ks = KerzelSettings(**k)
-    cfg = TrainConfig.from_dict(d)
+    try:
+        cfg = TrainConfig.from_dict(d)
+    except ConfigError as exc:
+        raise ConfigError(f"Kerzel config {p}: {exc}") from None
     if not ks.early_stopping:  # TOML has no null: the paper's setting runs every epoch
         cfg = dataclasses.replace(cfg, patience=None)
     return cfg, ks
@@ -503,11 +505,11 @@ def plot_fig5(summary: dict, path: str | os.PathLike) -> Path:
     ax.legend(loc="lower left", fontsize=8)
     ax.set_title("Kerzel network on the simulated catalog (bars: mean +- std over runs)")
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    from perception.atomic import save_figure_png
+    try:
+        return save_figure_png(fig, path)
+    finally:
+        plt.close(fig)
 
 
 def plot_fig3(with_feedback: Sequence[Recording], without: Sequence[Recording], path: str | os.PathLike,
@@ -530,8 +532,8 @@ def plot_fig3(with_feedback: Sequence[Recording], without: Sequence[Recording], 
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    from perception.atomic import save_figure_png
+    try:
+        return save_figure_png(fig, path)
+    finally:
+        plt.close(fig)

@@ -26,7 +26,6 @@ from __future__ import annotations
 import copy
 import dataclasses
 import os
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -37,7 +36,7 @@ import torch.nn as nn
 from tqdm import tqdm
 
 from perception import augmentation, distributed, models
-from perception.atomic import write_atomically
+from perception.atomic import TORCH_CHECKPOINT, write_atomically
 from perception.dataset import Dataset
 from perception.early_stopping import EarlyStopping, make_scheduler, step_scheduler
 from perception.errors import CheckpointError
@@ -45,6 +44,7 @@ from perception.features import FeatureConfig, extract
 from perception.probability import expected_calibration_error, fit_temperature, softmax
 from perception.provenance import provenance_of, training_provenance
 from perception.recording import Recording
+from reasoning.config_file import read_toml
 from reasoning.errors import ConfigError
 
 __all__ = [
@@ -157,14 +157,17 @@ def load_config(name_or_path: str | os.PathLike = "default", **overrides) -> Tra
         p = CONFIG_DIR / f"{name_or_path}.toml"
     if not p.exists():
         known = sorted(q.stem for q in CONFIG_DIR.glob("*.toml"))
-        raise ConfigError(f"config {str(name_or_path)!r} not found; known configs: {known} or a path to a .toml")
-    with open(p, "rb") as fh:
-        d = tomllib.load(fh)
+        raise ConfigError(f"config {str(name_or_path)!r} not found; expected a config name in {known} or a path "
+                          "to a .toml")
+    d = read_toml(p, "config")
     d.pop("description", None)
     d.update({k: v for k, v in overrides.items() if v is not None})
-    if "features" in d and isinstance(d["features"], dict):
-        d["features"] = FeatureConfig.from_dict(d["features"])
-    return TrainConfig.from_dict(d)
+    try:
+        if "features" in d and isinstance(d["features"], dict):
+            d["features"] = FeatureConfig.from_dict(d["features"])
+        return TrainConfig.from_dict(d)
+    except ConfigError as exc:               # say which file the setting came from
+        raise ConfigError(f"config {p}: {exc}") from None
 
 
 def labels_of(recordings: Sequence[Recording], label: str) -> list[str]:
@@ -372,7 +375,7 @@ def check_checkpoint(ckpt: dict, where: str, classes: Sequence[str] | None = Non
 
 
 def _atomic_save(obj: dict, path: Path) -> Path:
-    return write_atomically(path, lambda tmp: torch.save(obj, tmp))
+    return write_atomically(path, lambda tmp: torch.save(obj, tmp), TORCH_CHECKPOINT)
 
 
 def _to_device(xb: dict[str, torch.Tensor], lengths: dict[str, torch.Tensor] | None, dev: torch.device):
