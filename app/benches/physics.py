@@ -11,7 +11,16 @@ every row. Friction sources (rows):
 - class table (the seed's way): the table mixture on the classifier's probabilities;
 - measured only: the swipe's friction map alone (`reasoning.fusion`, "measured");
 - fused: class prior x measured likelihood ("fused");
-- fused + probe: the fused belief updated by the probe slide;
+- fused + probe, bulk swipes, block rollouts, judged on simulator stops: the fused belief updated by
+  the probe slide. NOT the main job's path: perceived from bulk swipes, refined with
+  `--refine-mode` rollouts (block by default; the job uses arm ones), success from the
+  simulator's stops;
+- PRODUCT: the main job itself (`app.benches.pipeline.run_trial`, i.e. `run_pipeline` on a
+  simulated cell of the material: the arm's own swipes through the cell's record path, the
+  probe, arm-mode rollouts, success by the lane camera's verdict, `policies.outcome.
+  observe_shot`, which `curlbot curl` prints) on the first `--product-per-category` x 8
+  surfaces of each shot type's trials (the other rows' surfaces; its figure beside the fused +
+  probe row's on those same surfaces); slow (~15 s a run), so stored and resumed per run;
 - ORACLE true class / ORACLE true mu: read the simulator's truth ON PURPOSE, the floor-beater
   and the ceiling, never the product's path.
 
@@ -29,7 +38,7 @@ surface_aware_slides`, camera only, starting from the fused belief): the share o
 within 1 cm at shots 1, 2 and 3.
 
 Every result is written as it finishes under `--out-dir` (one JSON per perceived surface, per
-probe, per (row, trial) and per slide task, atomically) and `--resume` reuses the stored ones
+probe, per (row, trial), per PRODUCT run and per slide task, atomically) and `--resume` reuses the stored ones
 made with the same classifier, friction map, code and setting, running only the missing ones.
 `--tiny` is the CI setting.
 """
@@ -55,8 +64,16 @@ OOC_SEED = 620_000
 SHOTS = ("slide", "raise", "takeout")
 ROWS = ("class", "measured", "fused", "fused+probe", "oracle_class", "oracle_mu")
 ROW_LABELS = {"class": "class table (the seed's way)", "measured": "measured only", "fused": "fused",
-              "fused+probe": "fused + probe", "oracle_class": "ORACLE true class (reads truth)",
+              "fused+probe": "fused + probe, bulk swipes, {refine} rollouts, judged on simulator stops",
+              "oracle_class": "ORACLE true class (reads truth)",
               "oracle_mu": "ORACLE true mu (reads truth)"}
+#: The product row: the main job itself (`run_pipeline` on a simulated cell of the material).
+PRODUCT_LABEL = "PRODUCT: the main job (arm swipes, arm rollouts, judged by the lane camera)"
+
+
+def row_label(row: str, refine_mode: str) -> str:
+    """The table's label of `row` ("fused+probe" names the rollouts it was refined with)."""
+    return ROW_LABELS[row].format(refine="no" if refine_mode == "none" else refine_mode)
 #: Code whose change changes a stored result, per kind of result (with the classifier, the
 #: friction map and the setting): a perceived surface, a probe, a shot trial or slide task.
 _PERCEPTION_CODE = ("perception/friction.py", "perception/features.py", "policies/perceived.py",
@@ -67,7 +84,7 @@ _SHOT_CODE = ("reasoning/fusion.py", "reasoning/belief.py", "reasoning/decision.
               "policies/curling.py", "policies/outcome.py", "robots/sim/world.py", "robots/sim_ur5.py",
               "robots/planning.py", "robots/sim/lane.py", "robots/cell.py", "app/simjob.py")
 #: Bump when this file changes how a kind of result is made (its seeds, its steps).
-_VERSION = {"perception": 1, "probe": 1, "trial": 2}
+_VERSION = {"perception": 1, "probe": 1, "trial": 2, "product": 1}
 _ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -91,8 +108,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out-dir", default="runs/bench_physics")
     parser.add_argument("--resume", action="store_true", help="reuse finished results in --out-dir")
     parser.add_argument("--fresh", action="store_true", help="rerun everything, overwriting --out-dir")
+    parser.add_argument("--product-per-category", type=int, default=2,
+                        help="PRODUCT row: never-seen materials per category and shot type on which the main job "
+                             "itself runs (run_pipeline: arm swipes, arm rollouts, the lane camera's verdict; "
+                             "~15 s each; default 2: 16 per shot type; 0 skips the row)")
     parser.add_argument("--tiny", action="store_true",
-                        help="CI setting: 1 material per category, 2 trials per shot, block mode, 4 OOC, 2 slide surfaces")
+                        help="CI setting: 1 material per category, 2 trials per shot, block mode, 4 OOC, 2 slide "
+                             "surfaces, the PRODUCT row on 1 material per shot type")
 
 
 # ---------------------------------------------------------------------------- storage
@@ -172,6 +194,56 @@ def _perception_figures(items: list[tuple[str, float, object]]) -> dict:
     return out
 
 
+# ---------------------------------------------------------------------------- the PRODUCT row
+def _product_row(args, store: _Store, pool: list, n_product: int, clf, map_path: Path) -> dict:
+    """The main job itself (`app.benches.pipeline.run_trial`: `run_pipeline` on a simulated cell
+    of the material: the arm's own swipes through the cell's record path, the probe, arm-mode
+    rollouts, the shot, success by the lane camera's verdict) on the first `n_product` surfaces
+    of each shot type's trials (the other rows' surfaces, so `fused+probe_row_success_same_
+    surfaces` compares like with like). Each run is stored under product/ and reused by --resume."""
+    from app.benches.pipeline import Trial, run_trial
+
+    if n_product <= 0:
+        return {}
+    shots: dict = {}
+    items = []
+    for k, shot in enumerate(args.shots):
+        recs = []
+        for i in range(n_product):
+            s = pool[(k * args.shot_trials + i) % len(pool)]
+            # the cell's seed: its world, swipe kinematics and noise; no material is drawn with it
+            t = Trial(shot, "never_seen", i, args.seed + 70_000 + 1_000 * SHOTS.index(shot) + i, s.category, s.name)
+
+            def make(t=t, s=s) -> dict:
+                return run_trial(t, "xela", clf, "fused", True, surface=s,
+                                 friction_map_path=str(map_path) if args.friction_map else None)
+            recs.append(store.get(f"product/{shot}_{i:03d}.json", make, "product"))
+        done = [r for r in recs if r["status"] == "done"]
+        for r in done:
+            items.append((r["category"], r["mu_true"], r["mu_belief_median"], r["mu_interval_90"]))
+        per: dict = {}
+        for r in recs:
+            e = per.setdefault(r["category"], {"n": 0, "success": 0})
+            e["n"] += 1
+            e["success"] += int(r["status"] == "done" and r["success"])
+        shots[shot] = {
+            "n": len(recs), "success": float(np.mean([r["status"] == "done" and r["success"] for r in recs])),
+            "success_by_simulator_stops": float(np.mean([r["status"] == "done" and r["success_truth"] for r in recs])),
+            "mean_abs_error_mm": 1e3 * float(np.mean([abs(r["error_m"]) for r in done])) if done else None,
+            "classification_accuracy": float(np.mean([r["correct"] for r in done])) if done else None,
+            "stop_in_predicted_interval": float(np.mean([r["in_interval"] for r in done])) if done else None,
+            "wall_s_median": float(np.median([r["wall_s"] for r in done])) if done else None,
+            "failures": [f"{r['surface']}: {r['error']}"[:200] for r in recs if r["status"] == "failed"],
+            "per_category": per}
+    err = [abs(med / mu - 1.0) for _, mu, med, _ in items]
+    hit = [lo <= mu <= hi for _, mu, _, (lo, hi) in items]
+    return {"label": PRODUCT_LABEL, "trials_per_shot": n_product,
+            "perception": {"n": len(items), "median_abs_rel_mu_error": float(np.median(err)) if err else None,
+                           "coverage_90": float(np.mean(hit)) if hit else None,
+                           "note": "the belief the main job planned on (fused + probe), one per run"},
+            "shots": shots}
+
+
 # ---------------------------------------------------------------------------- the bench
 def _interleave(per_cat: dict[str, list]) -> list:
     """Round robin over the categories: c0[0], c1[0], ..., c0[1], ..."""
@@ -202,6 +274,10 @@ def run(args: argparse.Namespace) -> dict:
     if args.tiny:
         args.per_category, args.shot_trials, args.slide_surfaces, args.slide_shots = 1, 2, 2, 2
         args.ooc, args.mode = 4, "block"
+    if args.product_per_category < 0:
+        raise ConfigError(f"--product-per-category {args.product_per_category}; expected a count >= 0")
+    #: PRODUCT trials per shot type (tiny: one, the first surface of the shot's trials)
+    n_product = 1 if args.tiny else len(S.CATEGORIES) * args.product_per_category
     rows = [r for r in args.rows if not (args.no_probe and r == "fused+probe")]
     fmap = FrictionMap.load(args.friction_map, signal_model=SIGNAL_MODEL_VERSION)
     fmodel = fmap.model
@@ -215,8 +291,14 @@ def run(args: argparse.Namespace) -> dict:
               "code_sha256": _sha_files([_ROOT / p for p in _PERCEPTION_CODE]), "version": _VERSION["perception"]}
     k_probe = {**k_perc, "friction_map_sha256": _sha_files([map_path]), "mode": args.mode,
                "shot_code_sha256": _sha_files([_ROOT / p for p in _SHOT_CODE]), "version": _VERSION["probe"]}
+    from app.benches.pipeline import fingerprint
+    # a PRODUCT trial is the whole main job: any code of the four rooms, the checkpoint, the map
+    # and which surfaces (seed, pool size, trials per shot) make its result
+    k_product = {**fingerprint("xela"), "friction_map_sha256": _sha_files([map_path]),
+                 "setting": {k: setting[k] for k in ("per_category", "shot_trials", "seed")},
+                 "version": _VERSION["product"]}
     key = {"perception": k_perc, "probe": k_probe,
-           "trial": {**k_probe, "setting": setting, "version": _VERSION["trial"]}}
+           "trial": {**k_probe, "setting": setting, "version": _VERSION["trial"]}, "product": k_product}
     out_dir = Path(args.out_dir)
     if out_dir.exists() and any(out_dir.rglob("*.json")) and not (args.resume or args.fresh):
         raise ConfigError(f"{out_dir} holds results of an earlier run; pass --resume to reuse them (only the "
@@ -273,7 +355,7 @@ def run(args: argparse.Namespace) -> dict:
             pf = _belief(row, perceived[s.name], probes.get(s.name), fmodel, table)
             beliefs[(row, s.name)] = pf
             items.append((s.category, s.mu_kinetic, pf))
-        perception["rows"][row] = {"label": ROW_LABELS[row], **_perception_figures(items)}
+        perception["rows"][row] = {"label": row_label(row, args.refine_mode), **_perception_figures(items)}
     cls_acc = [perceived[s.name]["predicted"] == s.category for s in pool]
     perception["classification_accuracy"] = float(np.mean(cls_acc))
     perception["probe_wall_s_median"] = float(np.median([p["wall_s"] for p in probes.values()])) if probes else None
@@ -320,6 +402,7 @@ def run(args: argparse.Namespace) -> dict:
     # ---- shots: every row the same surfaces and seeds
     t0 = time.perf_counter()
     shots_out: dict = {r: {} for r in rows}
+    trial_recs: dict[tuple[str, str], list[dict]] = {}
     n_needed = args.shot_trials * len(args.shots)
 
     def trial(row: str, shot: str, i: int, s) -> dict:
@@ -347,6 +430,7 @@ def run(args: argparse.Namespace) -> dict:
         for row in rows:
             recs = [store.get(f"shots/{row}/{shot}_{i:03d}.json", lambda row=row, shot=shot, i=i, s=s: trial(row, shot, i, s))
                     for i, s in enumerate(surfaces_k)]
+            trial_recs[(row, shot)] = recs
             errs = [abs(r["error_m"]) for r in recs if np.isfinite(r["error_m"])]
             per = {}
             for r in recs:
@@ -358,6 +442,17 @@ def run(args: argparse.Namespace) -> dict:
                                     "infeasible": sum(r["infeasible"] is not None for r in recs),
                                     "per_category": per}
     timings["shots_s"] = time.perf_counter() - t0
+
+    # ---- PRODUCT: the main job itself on the first n_product surfaces of each shot's trials
+    t0 = time.perf_counter()
+    product_out = _product_row(args, store, pool, n_product, clf, map_path)
+    timings["product_s"] = time.perf_counter() - t0
+    for shot, fig in product_out.get("shots", {}).items():
+        # the bench's fused + probe row on the very same surfaces, for a like-for-like comparison
+        if "fused+probe" in shots_out and shot in shots_out["fused+probe"]:
+            same = trial_recs[("fused+probe", shot)][:fig["n"]]
+            fig["fused+probe_row_same_surfaces"] = {
+                "n": len(same), "success": float(np.mean([r["success"] for r in same])) if same else None}
 
     # ---- the surface-aware slide (camera only), from the fused belief
     t0 = time.perf_counter()
@@ -384,16 +479,24 @@ def run(args: argparse.Namespace) -> dict:
     table_rows = []
     for row in rows:
         pr = perception["rows"][row]
-        table_rows.append({"row": ROW_LABELS[row], "median_abs_rel_mu_error": pr["median_abs_rel_mu_error"],
+        table_rows.append({"row": row_label(row, args.refine_mode), "median_abs_rel_mu_error": pr["median_abs_rel_mu_error"],
                            "coverage_90": pr["coverage_90"],
                            **{shot: shots_out[row][shot]["success"] for shot in args.shots}})
+    if product_out.get("shots"):
+        pp = product_out["perception"]
+        table_rows.append({"row": PRODUCT_LABEL, "median_abs_rel_mu_error": pp["median_abs_rel_mu_error"],
+                           "coverage_90": pp["coverage_90"],
+                           **{shot: product_out["shots"][shot]["success"] for shot in args.shots}})
     timings["total_s"] = time.perf_counter() - t_start
     return {"setting": {**setting, "rows": rows, "shots": list(args.shots), "ooc": args.ooc,
                         "slide_surfaces": args.slide_surfaces,
-                        "success_from": "simulator stops (camera within 1 mm: bench pipeline)",
-                        "perception": "bulk swipes (app.simdata.swipes), shipped MTCNN, one-or-two-swipe rule",
+                        "success_from": "simulator stops (camera within 1 mm: bench pipeline); the PRODUCT row: "
+                                        "the lane camera's verdict (policies.outcome.observe_shot)",
+                        "perception": "bulk swipes (app.simdata.swipes), shipped MTCNN, one-or-two-swipe rule; the "
+                                      "PRODUCT row: the simulated arm's own swipes (run_pipeline)",
+                        "product_trials_per_shot": n_product,
                         "friction_map": str(map_path), "classifier": str(DEFAULT_CHECKPOINT)},
             "table": table_rows, "perception": perception, "out_of_catalog": ooc_out, "shots": shots_out,
-            "surface_aware_slide": slide_out,
+            "surface_aware_slide": slide_out, "product": product_out,
             "results": {"reused": store.reused, "ran": store.ran, "out_dir": str(args.out_dir)},
             "wall_s": {k: round(v, 1) for k, v in timings.items()}}

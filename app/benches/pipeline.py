@@ -278,17 +278,20 @@ def _classifier(sensor: str):
     return load_default_classifier()
 
 
-def run_trial(trial: Trial, sensor: str, classifier, friction: str = "fused", probe: bool = True) -> dict:
+def run_trial(trial: Trial, sensor: str, classifier, friction: str = "fused", probe: bool = True, *,
+              surface=None, friction_map_path: str | None = None) -> dict:
     """Run one trial of the main job; the JSON-ready record of what it did (simulation truth
-    only in the columns that say so)."""
+    only in the columns that say so). surface: the cell's `Surface` (default `trial_surface(trial)`;
+    bench physics hands in its own never-seen materials); friction_map_path: None = the shipped map."""
     from app.simjob import run_sim_pipeline
     from policies.pipeline import PipelineConfig, StageError
 
-    surface = trial_surface(trial)
+    surface = surface if surface is not None else trial_surface(trial)
     t0 = time.perf_counter()
     try:
         rep = run_sim_pipeline(PipelineConfig(shot=trial.shot, sensor=sensor, surface=surface, seed=trial.seed,
-                                              classifier=classifier, friction=friction, probe=probe))
+                                              classifier=classifier, friction=friction, probe=probe,
+                                              friction_map_path=friction_map_path))
     except StageError as exc:
         return {"status": "failed", "stage": exc.stage, "error": str(exc), "category": trial.category,
                 "surface": surface.name, "mu_true": float(surface.mu_kinetic),
@@ -303,6 +306,7 @@ def run_trial(trial: Trial, sensor: str, classifier, friction: str = "fused", pr
         "correct": bool(rep.perception["correct"]),
         "recordings": len(rep.perception.get("swipes", rep.perception.get("explorations", []))),
         "mu_belief": rep.physics["mu_mean"], "mu_belief_std": rep.physics["mu_std"],
+        "mu_belief_median": rep.physics["mu_median"], "mu_interval_90": [float(v) for v in rep.physics["interval_90"]],
         "friction_used": rep.physics.get("from"), "out_of_catalog": bool(rep.physics.get("out_of_catalog")),
         "p_success_predicted": float(rep.plan["p_success"]), "interval_m": [float(lo), float(hi)],
         "measured_stop_m": float(stop), "in_interval": bool(lo <= stop <= hi),
