@@ -12,7 +12,9 @@ to locate or grasp; the arm explores the lane's surface with Kerzel's pressure a
 HEPs (force feedback) and Kerzel's network (perception/weights/kerzel_sim_force.pt, or
 --classifier) gives the class probabilities; physics, shot and camera measurement are the same.
 
-With --material CLASS the perception stages are skipped and that class is used as given.
+With --material CLASS the perception stages are skipped and that class is used as given, on a
+catalog surface of that class (a training surface; the report says so) unless --surface names
+one; success is judged by the lane camera's measurement of the stops, as in the main job.
 Outputs: the report (--json for machines) and a top-view PNG of the shot (--plot).
 """
 
@@ -231,12 +233,14 @@ def write_video(path: str, frames: list, fps: float = 25.0) -> str:
 
 def run_given_class(args: argparse.Namespace) -> int:
     """One shot with the material class given (no perception)."""
-    from app.simjob import lane_model
+    from app.simjob import lane_model, shooter
     from policies.curling import ShotSetup, plan_shot
     from reasoning.decision import class_belief
     from reasoning.properties import load_table
+    from reasoning.shots import success as shot_success
     from robots.cell import NoiseModel
-    from robots.sim.lane import arm_limits_for, execute_shot, sheet_for_world
+    from robots.sim.lane import arm_limits_for, sheet_for_world
+    from robots.sim.surfaces import catalog
 
     table = load_table(args.materials)
     table.get(args.material)                            # unknown class -> clear error
@@ -253,11 +257,16 @@ def run_given_class(args: argparse.Namespace) -> int:
     belief = class_belief(material, table)
     decision, plan, rollouts = plan_shot(setup, args.shot, belief, target_m=target,
                                          model=None if args.analytic else lane_model(args.mode))
-    out = execute_shot(plan, surface.mu_kinetic, sheet, alpha=alpha, m_a_kg=m, m_b_kg=m,
-                       noise=noise, seed=args.seed, mode=args.mode, limits=limits,
-                       record=bool(args.plot))
+    # judged as the main job judges: by the lane camera's measurement of the stops (the
+    # simulator's own stops are reported beside it, for comparison only)
+    seen, out = shooter(surface.mu_kinetic, setup, mode=args.mode, record=bool(args.plot))(plan, args.seed)
+    sa, sb = float(seen.stop_a_m), float(seen.stop_b_m)
+    ref = target if args.shot == "slide" else (sheet.tee_m if args.shot == "raise" else sheet.house_exit_m)
+    in_catalog = surface.name in catalog()
     report = {
         "shot": args.shot, "mode": out.mode, "surface": surface.name,
+        "surface_kind": ("catalog surface: a training surface (the shipped classifier was fitted on the catalog), "
+                         "not a never-seen one" if in_catalog else "not a catalog surface"),
         "surface_class": surface.category, "mu_true": surface.mu_kinetic,
         "material": material, "material_from": class_source,
         "belief_mu": {"mean": belief.mean, "std": belief.std},
@@ -266,9 +275,13 @@ def run_given_class(args: argparse.Namespace) -> int:
                     "analytic_v_r_mps": decision.plan.v_r_mps},
         "predicted": {"p_success": decision.p_success, "interval_m": list(decision.interval_m),
                       "median_m": decision.median_m},
-        "outcome": {"release_x_m": out.release_x_m, "release_v_mps": out.release_v_mps,
-                    "stop_a_m": out.stop_a_m, "stop_b_m": out.stop_b_m, "error_m": out.error_m,
-                    "success": out.success},
+        "outcome": {"release_x_m": seen.release_x_m, "release_v_mps": seen.release_v_mps,
+                    "release_from": seen.release_from, "stop_a_m": sa, "stop_b_m": sb,
+                    "error_m": float((sa if args.shot == "slide" else sb) - ref),
+                    "success": bool(shot_success(args.shot, sa, sb, sheet, target, 0.01)),
+                    "measured_by": "lane camera (fiducials + colour)"},
+        "simulator": {"stop_a_m": out.stop_a_m, "stop_b_m": out.stop_b_m, "error_m": out.error_m,
+                      "success": out.success},
         "sheet": {"tee_m": sheet.tee_m, "house_radius_m": sheet.house_radius_m,
                   "b_start_m": sheet.b_start_m, "target_m": target},
         "noise": "off" if args.no_noise else "on",
@@ -286,8 +299,8 @@ def run_given_class(args: argparse.Namespace) -> int:
 
 def _print(r: dict) -> None:
     rel, out, pred = r["release"], r["outcome"], r["predicted"]
-    print(f"curl {r['shot']} on {r['surface']} ({r['surface_class']}, true mu {r['mu_true']:.3f}); "
-          f"class used: {r['material']} [{r['material_from']}], belief mu "
+    print(f"curl {r['shot']} on {r['surface']} ({r['surface_class']}, true mu {r['mu_true']:.3f}; "
+          f"{r['surface_kind']}); class used: {r['material']} [{r['material_from']}], belief mu "
           f"{r['belief_mu']['mean']:.3f} +- {r['belief_mu']['std']:.3f}")
     print(f"  plan ({r['plan']}, delivered by {r['mode']}): release at x_r = {rel['x_r_m']:.4f} m "
           f"with v_r = {rel['v_r_mps']:.4f} m/s after {rel['t_release_s']:.3f} s "
@@ -296,9 +309,11 @@ def _print(r: dict) -> None:
     print(f"  predicted: P(success) = {pred['p_success']:.2f}, {what} stops in "
           f"[{pred['interval_m'][0]:.3f}, {pred['interval_m'][1]:.3f}] m (5-95 %)")
     stop_b = "" if r["shot"] == "slide" else f", b at {out['stop_b_m']:.4f} m"
-    print(f"  outcome: released at {out['release_x_m']:.4f} m / {out['release_v_mps']:.4f} m/s; "
-          f"a stopped at {out['stop_a_m']:.4f} m{stop_b}; error {out['error_m'] * 1000:+.1f} mm; "
-          f"{'SUCCESS' if out['success'] else 'miss'} (noise {r['noise']})")
+    sim = r["simulator"]
+    print(f"  outcome (lane camera): released at {out['release_x_m']:.4f} m / {out['release_v_mps']:.4f} m/s "
+          f"({out['release_from']}); a stopped at {out['stop_a_m']:.4f} m{stop_b}; error "
+          f"{out['error_m'] * 1000:+.1f} mm; {'SUCCESS' if out['success'] else 'miss'} (noise {r['noise']}; "
+          f"simulator: error {sim['error_m'] * 1000:+.1f} mm, {'success' if sim['success'] else 'miss'})")
 
 
 def save_plot(path: str, out, sheet, report: dict) -> None:

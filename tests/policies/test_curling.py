@@ -105,17 +105,31 @@ def test_surface_aware_slide_error_falls_from_shot_1_to_shot_3(mu_true):
     assert third < first / 5 and errors[:, 2].max() < 0.01
 
 
-def test_curl_command_runs_one_shot_and_reports_json(capsys):
+def test_curl_material_judges_by_the_lane_camera_and_names_the_catalog_surface(capsys):
+    """`curl --material`: the outcome is the lane camera's measurement (its verdict is the
+    success rule on the camera's stops, the simulator's stops only beside it, within the
+    camera's 3 mm), and the report says the surface is a catalog (training) one."""
     import json
 
     from app.cli import main
+    from reasoning.properties import default_table
+    from reasoning.shots import success
+    from robots.sim.lane import sheet_for_world
 
     rc = main(["curl", "--shot", "raise", "--material", "polymers", "--surface", "pvc_board",
                "--mode", "block", "--seed", "1", "--json"])
     report = json.loads(capsys.readouterr().out)
     assert rc == 0 and report["mode"] == "block" and report["plan"] == "refined"
     assert report["mu_true"] == pytest.approx(0.35) and report["material"] == "polymers"
-    assert abs(report["outcome"]["stop_b_m"] - report["sheet"]["tee_m"]) < 0.02
+    out, sim = report["outcome"], report["simulator"]
+    assert out["measured_by"].startswith("lane camera")
+    assert abs(out["stop_b_m"] - report["sheet"]["tee_m"]) < 0.02
+    assert out["stop_b_m"] != sim["stop_b_m"] and abs(out["stop_b_m"] - sim["stop_b_m"]) < 0.003
+    assert out["error_m"] == pytest.approx(out["stop_b_m"] - report["sheet"]["tee_m"])
+    sheet = sheet_for_world(block_size_m=default_table().block.size_m)
+    assert sheet.tee_m == report["sheet"]["tee_m"]
+    assert out["success"] == bool(success("raise", out["stop_a_m"], out["stop_b_m"], sheet))
+    assert report["surface_kind"].startswith("catalog surface: a training surface")
 
 
 @pytest.mark.parametrize("argv,message", [
