@@ -236,6 +236,12 @@ def fit_friction_map(samples: Sequence[CalibrationSample], categories: Sequence[
             report[f"cv_{source}"] = {"median_abs_rel_error": float(np.median(errs)),
                                       "coverage_90": float(np.mean(hits)),
                                       "out_of_catalog_flagged": float(np.mean(flagged))}
+        # the fold models are out of sample, but kappa and the threshold are chosen on these very
+        # materials, so their fused coverage and flag rate hit the targets by construction
+        report["cv_in_sample"] = ("coverage_90 and out_of_catalog_flagged are IN-SAMPLE: the interval inflation "
+                                  f"is chosen to give {target_coverage:.0%} coverage and the threshold to flag "
+                                  f"{false_alarm:.0%} of these same calibration materials; the out-of-sample "
+                                  "figures are `curlbot bench physics`'")
     else:
         threshold = math.inf
     slips = np.array([s.slip for s in samples])

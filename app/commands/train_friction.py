@@ -62,5 +62,8 @@ def run(args: argparse.Namespace) -> int:
             if f"cv_{src}" in r:
                 c = r[f"cv_{src}"]
                 print(f"  cross-validated {src:8s}: median |mu error| {100 * c['median_abs_rel_error']:.1f} %, "
-                      f"90 % coverage {100 * c['coverage_90']:.1f} %")
+                      f"90 % coverage {100 * c['coverage_90']:.1f} % (in-sample), flagged out of catalog "
+                      f"{100 * c['out_of_catalog_flagged']:.1f} % (in-sample)")
+        if "cv_in_sample" in r:
+            print(f"  note: {r['cv_in_sample']}")
     return 0
