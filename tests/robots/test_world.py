@@ -37,7 +37,8 @@ def test_block_at_1mps_stops_at_v2_over_2_mu_g(mu, expected_m):
         d = _slide(world, block, 1.0)
     analytic = 1.0 / (2 * mu * G_MPS2)
     assert analytic == pytest.approx(expected_m, abs=1e-3)
-    assert d[0] == pytest.approx(analytic, rel=0.03)
+    # measured 0.20 / 0.39 / 0.59 % short (1 ms steps, contact ERP 0.01): the README's "0.6 %"
+    assert d[0] == pytest.approx(analytic, rel=0.0075)
     assert abs(d[1]) < 1e-3 and abs(d[2]) < 1e-4  # straight, stays on the lane
 
 
@@ -76,12 +77,13 @@ def test_two_block_collision_matches_momentum_and_restitution(alpha, m_a, mu, v0
     va0, va1, vb1, slide_b, lift_b = _collide(alpha, m_a, m_b, mu, v0, x_a, x_b)
     va1_ref = (m_a - alpha * m_b) * va0 / (m_a + m_b)
     vb1_ref = m_a * (1 + alpha) * va0 / (m_a + m_b)
-    # Measured at 1 ms, contact ERP 0.01, spring-damper lane: b within 0.4 %, a within 0.7 %
-    # of the incoming speed (PyBullet's default ERP 0.2 gave b +2.5 to +11 % by slide distance).
-    assert vb1 == pytest.approx(vb1_ref, rel=0.02)
-    assert abs(va1 - va1_ref) < 0.02 * va0
+    # Measured at 1 ms, contact ERP 0.01, spring-damper lane over these 6 cases: b's speed within
+    # 0.28 %, its speed from its slide within 0.42 %, a within 0.97 % of the incoming speed
+    # (PyBullet's default ERP 0.2 gave b +2.5 to +11 % by slide distance).
+    assert vb1 == pytest.approx(vb1_ref, rel=0.005)
+    assert abs(va1 - va1_ref) < 0.015 * va0
     # What curling needs: b then slides v_b^2 / (2 mu g) and stays on the lane.
-    assert np.sqrt(2 * mu * G_MPS2 * slide_b) == pytest.approx(vb1_ref, rel=0.02)
+    assert np.sqrt(2 * mu * G_MPS2 * slide_b) == pytest.approx(vb1_ref, rel=0.0075)
     assert lift_b < 1e-4
     # Invariants: momentum not created, kinetic energy never grows.
     assert m_a * va1 + m_b * vb1 <= m_a * va0 * 1.001
