@@ -16,6 +16,7 @@ model, also on a real cell: they never see the lane.
 
 import dataclasses
 
+import numpy as np
 import pytest
 
 from app.simjob import lane_model, shooter, sim_cell_factory
@@ -80,61 +81,72 @@ def test_slide_task_decides_only_from_the_camera_and_the_robots_own_release(mode
     assert [s.stop_m for s in spied] == pytest.approx([s.stop_m + 0.05 for s in plain])
 
 
-#: What a policy may read of a cell: the members of `robots.cell.Cell` (and the optional ones
-#: the procedures ask for with a default).
-CELL_MEMBERS = {"robot", "signal_model", "calibration", "noise", "release_latency_s", "calibration_path",
-                "can_self_calibrate", "fixed_camera", "nominal_camera", "tool_geometry", "view_clear_q",
-                "swipe_site", "patch", "show_board", "capture", "mount_force_probe", "sheet", "arm_limits", "shoot", "truth", "close"}
+#: A surface drawn for this test (its truth numbers are its own, not round defaults that a
+#: sheet or a limit could hold by chance).
+SEALED_SURFACE_DRAW = ("polymers", 987_001)
 
 
-class SealedCell:
-    """A simulated cell behind the seam only: anything else read fails; `truth()` notes the
-    stages done when it is opened."""
-
-    def __init__(self, inner, done: list):
-        object.__setattr__(self, "_inner", inner)
-        object.__setattr__(self, "_done", done)
-        object.__setattr__(self, "opened_truth_after", [])
-
-    def __getattr__(self, name):
-        if name not in CELL_MEMBERS:
-            raise AssertionError(f"the pipeline read cell.{name}, which is not part of robots.cell.Cell")
-        return getattr(self._inner, name)
-
-    def __setattr__(self, name, value):
-        if name != "calibration":
-            raise AssertionError(f"the pipeline set cell.{name}")
-        setattr(self._inner, name, value)
-
-    def truth(self):
-        self.opened_truth_after.append(list(self._done))
-        return self._inner.truth()
-
-
-def test_pipeline_talks_to_the_cell_only_and_opens_truth_after_the_last_stage():
+def test_pipeline_talks_to_the_cell_only_no_truth_crosses_and_truth_opens_after_the_last_stage():
+    """The main job on a sealed cell (tests/sealed.py): it reads only the cell's, the arm's and
+    the capture's interfaces, no value that crosses (frames, streams, metadata, logs, poses)
+    holds the surface's name, category, draw seed or any of its numbers, `truth()` is opened
+    once, after the last stage, and the decisions equal a plain run's."""
     from policies.pipeline import STAGES, PipelineConfig, run_pipeline
+    from robots.sim.surfaces import draw_unseen
+    from sealed import SealedCell
 
-    cfg = PipelineConfig(shot="slide", surface="pvc_board", seed=2, mode="block")
+    surface = draw_unseen(SEALED_SURFACE_DRAW[0], 1, SEALED_SURFACE_DRAW[1])[0]
+    cfg = PipelineConfig(shot="slide", surface=surface, seed=2, mode="block")
     plain = run_pipeline(sim_cell_factory(cfg), cfg, model=lane_model("block"))
     done: list = []
     sealed: list = []
 
     def build():
-        sealed.append(SealedCell(sim_cell_factory(cfg)(), done))
+        sealed.append(SealedCell(sim_cell_factory(cfg)(), done, truth=surface))
         return sealed[0]
 
     spied = run_pipeline(build, cfg, model=lane_model("block"),
                          on_stage=lambda name, what: done.append(name) if what == "done" else None)
 
-    assert sealed[0].opened_truth_after == [done[:]]        # once, after everything else
+    cell = sealed[0]
+    assert cell.opened_truth_after == [done[:]]        # once, after everything else
     assert done[-1] == "measure" and set(STAGES) <= set(done)
+    assert cell.leaks == []
+    # the arm's swipes and poses, the tool's streams, the cameras and the shot were all scanned
+    assert {"cell.robot.swipe()", "capture.streams()", "cell.fixed_camera()",
+            "cell.shoot()", "cell.swipe_site()", "cell.sheet()"} <= set(cell.crossed), sorted(set(cell.crossed))
     assert spied.perception["probabilities"] == plain.perception["probabilities"]
     assert spied.physics == plain.physics and spied.plan == plain.plan
     assert {k: v for k, v in spied.outcome.items() if k != "stop_b_m"} == \
         {k: v for k, v in plain.outcome.items() if k != "stop_b_m"}      # stop_b: NaN for a slide
-    assert spied.surface == plain.surface == {"name": "pvc_board", "category": "polymers",
-                                              "mu_true": pytest.approx(plain.surface["mu_true"]),
+    assert spied.surface == plain.surface == {"name": surface.name, "category": "polymers",
+                                              "mu_true": pytest.approx(surface.mu_kinetic),
                                               "source": "simulation truth"}
+
+
+def test_the_sealed_cell_refuses_what_is_not_the_seam_and_catches_a_leak():
+    """The seal itself can fail: reading the world, the surface, a capture's cell or the arm's
+    simulator is refused, and a value that carries the truth is caught where it crosses."""
+    from robots.sim.cell import SimCell, SimCellConfig
+    from robots.sim.surfaces import draw_unseen
+    from sealed import SealedCell, find_truth, truth_values
+
+    surface = draw_unseen(SEALED_SURFACE_DRAW[0], 1, SEALED_SURFACE_DRAW[1])[0]
+    texts, numbers = truth_values(surface)
+    assert find_truth({"a": [1.5, {"b": surface.mu_kinetic}]}, texts, numbers)[0][0] == "value['a'][1]['b']"
+    assert find_truth(f"material {surface.category}", texts, numbers) != []
+    assert find_truth(np.array([0.2, surface.restitution]), texts, numbers) != []
+    assert find_truth({"seed": int(SEALED_SURFACE_DRAW[1])}, texts, numbers) != []
+    assert find_truth({"tee_m": 0.5, "note": "lane"}, texts, numbers) == []
+    with SealedCell(SimCell.build(SimCellConfig(surface=surface, seed=0, mode="block")), truth=surface) as cell:
+        for read in (lambda: cell.world, lambda: cell.surface, lambda: cell.config,
+                     lambda: cell.capture(("normal",), seed=0).cell, lambda: cell.robot.world):
+            with pytest.raises(AssertionError, match="not part of its interface"):
+                read()
+        cell.robot.joints(), cell.sheet(0.04), cell.fixed_camera()
+        assert cell.leaks == []
+        cell._inner.signal_model = f"3 ({surface.name})"       # a leak planted on a member
+        assert cell.signal_model and cell.leaks == [("cell.signal_model", f"3 ({surface.name})")]
 
 
 def test_pipeline_recordings_carry_no_label(monkeypatch):
