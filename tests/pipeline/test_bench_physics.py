@@ -8,11 +8,9 @@ stored run went through the pipeline's stages and is judged on the lane camera's
 from __future__ import annotations
 
 import json
-<<<<<<< HEAD
-import pytest
-=======
 import math
->>>>>>> h3-figures
+
+import pytest
 
 from app.cli import main
 from app.benches.physics import PRODUCT_LABEL
@@ -27,16 +25,12 @@ def _args(tmp_path, *extra):
     return ["bench", "physics", "--tiny", "--shots", "raise", "--out-dir", str(tmp_path), "--json", *extra]
 
 
-<<<<<<< HEAD
-@pytest.mark.slow
-def test_tiny_bench_rows_counts_and_resume(tmp_path, capsys):
-=======
 def _stored(path):
     return json.loads(path.read_text())["result"]
 
 
+@pytest.mark.slow
 def test_tiny_bench_rows_verdicts_product_row_and_resume(tmp_path, capsys):
->>>>>>> h3-figures
     assert main(_args(tmp_path)) == 0
     first = json.loads(capsys.readouterr().out)
     rows = [r["row"] for r in first["table"]]

@@ -39,10 +39,6 @@ def test_bins_of_the_distance_from_the_class_mean():
     assert bench._bin_of(1.2, bench.Z_BINS) == 2
 
 
-<<<<<<< HEAD
-@pytest.mark.slow
-def test_tiny_setting_json_shape(capsys):
-=======
 def _known_stops(monkeypatch) -> None:
     """Make every drawn-surface shot stop where the test knows it: an analytic plan's at the middle
     of its decision's 5-95 % interval (inside), a refined plan's 1 m past its upper end (outside).
@@ -85,11 +81,11 @@ def _known_stops(monkeypatch) -> None:
     monkeypatch.setattr(lane_mod, "execute_shot", execute)
 
 
+@pytest.mark.slow
 def test_tiny_setting_in_interval_on_known_stops_and_json_shape(capsys, monkeypatch):
     """Every drawn shot's stop is known (`_known_stops`): each analytic shot is reported inside its
     interval, each refined one outside, so the figures are exactly 100 % and 0 %."""
     _known_stops(monkeypatch)
->>>>>>> h3-figures
     assert main(["bench", "curling", "--surfaces", "pvc_board", "--trials", "1", "--mode", "block",
                  "--drawn-per-category", "1", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
