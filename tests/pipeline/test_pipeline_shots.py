@@ -7,9 +7,11 @@ friction (pvc_board 0.35 = the polymers mean, particleboard 0.42 vs wood 0.40, c
 0.26 vs metals 0.25) and on surfaces about one prior spread AWAY from it (acrylic_sheet 0.30 vs
 polymers 0.35, pine_board 0.46 vs wood 0.40), where "the right class" no longer means "the right
 friction" and a miss is allowed but a stop outside the promised interval is not. At the class
-mean the class must be right and a shot the decision gave better-than-even odds must succeed
-(the regression of the whole chain; with an uncertain classification the decision plans on the
-class mixture and may rightly promise less). The same seed gives the same outcome.
+mean the decision (fused friction + the probe slide, which reads the block's own friction)
+must promise better-than-even odds and the shot must succeed (the regression of the whole
+chain). The class itself is NOT asserted: on signal model 3 the retrained classifier gets some
+catalog surfaces wrong, and its accuracy is the benches' figure (`curlbot bench shipped-model`,
+`curlbot bench pipeline`). The same seed gives the same outcome.
 """
 
 import pytest
@@ -45,7 +47,7 @@ def classifier():
 
 @pytest.mark.parametrize("surface", AT_MEAN + AWAY)
 @pytest.mark.parametrize("shot", ["slide", "raise", "takeout"])
-def test_each_shot_stops_inside_the_interval_its_decision_predicted(shot, surface, classifier):
+def test_each_shot_stops_inside_its_predicted_interval_and_hits_with_even_odds_at_the_class_mean(shot, surface, classifier):
     report = run_sim_pipeline(PipelineConfig(shot=shot, surface=surface, seed=1, classifier=classifier))
     lo, hi = report.plan["interval_m"]
     stop = report.outcome["stop_a_m"] if shot == "slide" else report.outcome["stop_b_m"]
@@ -59,10 +61,9 @@ def test_each_shot_stops_inside_the_interval_its_decision_predicted(shot, surfac
     assert report.outcome["success"] == report.truth["success"]
     assert set(report.timings_s) >= {"cell", "locate+grasp", "swipe", "classify", "put back",
                                      "physics", "shot", "measure"}
-    if surface in AT_MEAN:    # a surface whose true friction IS its class mean
-        # (whether the class is right is the classifier's figure: bench shipped-model / pipeline)
-        if report.plan["p_success"] >= 0.5:     # better-than-even odds promised: it must hit
-            assert report.success, report.as_dict()
+    if surface in AT_MEAN:    # a surface whose true friction IS its class mean: the probe pins it
+        assert report.plan["p_success"] >= 0.5, report.as_dict()
+        assert report.success, report.as_dict()
 
 
 def test_same_seed_same_outcome_bit_for_bit():
