@@ -8,6 +8,12 @@
   `known_material_take_split`: the same task split by take number (LMT108: takes 1-8 / 9-10).
 - `cross_validate`: train on each split (validation drawn from the training materials only),
   predict the test recordings, repeat over seeds; pooled accuracy per seed and its mean/std.
+- `cross_validate_ceiling`: the signal ceiling (`perception.models.signal_ceiling`) on the same
+  splits, for `curlbot evaluate`'s baselines.
+- Calibration on what a model has never seen (issue 22): `recalibrate` fits a temperature on
+  held-out recordings (never the evaluation ones) and reports ECE before and after on the
+  evaluation recordings; `network_logits` gives a trained classifier's logits before its
+  temperature; `plot_reliability` draws reliability diagrams.
 
 No recording of a test material reaches training, validation or normalisation statistics:
 `assert_no_leak` checks that for a trained fold, and the tests exercise it.
@@ -23,7 +29,7 @@ from typing import Sequence
 import numpy as np
 from tqdm import tqdm
 
-from perception.probability import expected_calibration_error
+from perception.probability import expected_calibration_error, fit_temperature, nll, reliability_bins, softmax
 from perception.recording import Recording
 from perception.training import Classifier, TrainConfig, compute_features, labels_of, train
 from reasoning.errors import ConfigError, CurlbotError
@@ -39,6 +45,10 @@ __all__ = [
     "classification_metrics",
     "plot_confusion",
     "cross_validate",
+    "cross_validate_ceiling",
+    "network_logits",
+    "recalibrate",
+    "plot_reliability",
 ]
 
 
@@ -253,3 +263,89 @@ def cross_validate(recordings: Sequence[Recording], config: TrainConfig, splits:
         "confusion": conf_total.tolist(), "classes": classes, "folds": fold_log,
         "test_probabilities": {int(s): {int(i): [float(v) for v in row] for i, row in preds[s].items()} for s in seeds},
     }
+
+
+def cross_validate_ceiling(recordings: Sequence[Recording], splits: Sequence[Split], modalities: Sequence[str],
+                           label: str = "category", progress: bool = False) -> dict:
+    """The signal ceiling (signal features + gradient boosting) fitted on each split's training
+    recordings and scored on its test recordings; pooled like `cross_validate` (one seed).
+    Features are computed once per recording from its signals alone."""
+    from perception.models.signal_ceiling import SignalCeiling, feature_matrix
+
+    recordings = list(recordings)
+    labels = labels_of(recordings, label)
+    classes = sorted(set(labels))
+    y = np.array([classes.index(l) for l in labels])
+    X = feature_matrix(recordings, modalities)
+    P = np.zeros((len(recordings), len(classes)))
+    tested: list[int] = []
+    for sp in tqdm(splits, desc="signal ceiling", disable=not progress):
+        train_ = list(sp.train)
+        model = SignalCeiling(modalities).fit([recordings[i] for i in train_], [labels[i] for i in train_],
+                                              features=X[train_])
+        cols = [classes.index(c) for c in model.classes]
+        P[np.ix_(list(sp.test), cols)] = model.predict_proba(features=X[list(sp.test)])
+        tested += list(sp.test)
+    idx = sorted(set(tested))
+    m = classification_metrics(y[idx], P[idx].argmax(1), classes)
+    m["ece"] = expected_calibration_error(P[idx], y[idx])
+    return m
+
+
+def network_logits(clf: Classifier, recordings: Sequence[Recording]) -> np.ndarray:
+    """A trained classifier's logits (n, classes) before its temperature."""
+    clf.check_recordings(recordings)
+    return clf.logits_from_features(compute_features(recordings, clf.modalities, clf.config.features))
+
+
+def recalibrate(heldout_logits: np.ndarray, heldout_labels: Sequence[int], eval_logits: np.ndarray,
+                eval_labels: Sequence[int], temperature: float = 1.0, n_bins: int = 15) -> dict:
+    """Temperature scaling refitted on held-out recordings, judged on evaluation recordings.
+
+    `heldout_*`: logits (before any temperature) and label indices of recordings of materials
+    that are in neither the training nor the evaluation set (the recalibration set);
+    `eval_*`: the evaluation recordings; `temperature`: the model's current one. Returns the new
+    temperature and ECE (`n_bins` bins) / NLL on the evaluation recordings before and after;
+    the model itself is not changed (set `clf.temperature` to apply it). Accuracy does not move:
+    a temperature keeps every argmax.
+    """
+    hl, hy = np.asarray(heldout_logits, dtype=np.float64), np.asarray(heldout_labels, dtype=np.int64)
+    el, ey = np.asarray(eval_logits, dtype=np.float64), np.asarray(eval_labels, dtype=np.int64)
+    if len(hy) == 0:
+        raise ConfigError("recalibration needs held-out recordings; got none")
+    t_new = fit_temperature(hl, hy)
+    before, after = softmax(el, temperature), softmax(el, t_new)
+    return {"temperature_before": float(temperature), "temperature_after": t_new, "heldout_n": int(len(hy)),
+            "ece_before": expected_calibration_error(before, ey, n_bins),
+            "ece_after": expected_calibration_error(after, ey, n_bins),
+            "nll_before": nll(el, ey, temperature), "nll_after": nll(el, ey, t_new),
+            "mean_confidence_before": float(before.max(1).mean()), "mean_confidence_after": float(after.max(1).mean())}
+
+
+def plot_reliability(curves: dict[str, tuple[np.ndarray, np.ndarray]], path: str | Path, title: str = "",
+                     n_bins: int = 15) -> Path:
+    """Reliability diagram (accuracy against confidence per bin, the diagonal is perfect
+    calibration) of each `name -> (probabilities, label indices)`, ECE in the legend; a PNG."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.0, 4.6))
+    ax.plot([0, 1], [0, 1], color="0.6", lw=1, ls="--", label="perfectly calibrated")
+    for name, (probs, labels) in curves.items():
+        bins = reliability_bins(probs, labels, n_bins)
+        ece = expected_calibration_error(probs, labels, n_bins)
+        ax.plot([b["confidence"] for b in bins], [b["accuracy"] for b in bins], marker="o", ms=3,
+                label=f"{name} (ECE {ece:.3f})")
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1)
+    ax.set_xlabel("confidence (top class)")
+    ax.set_ylabel("accuracy in the bin")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

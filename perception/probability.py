@@ -13,7 +13,7 @@ from scipy.optimize import minimize_scalar
 
 from reasoning.errors import ConfigError
 
-__all__ = ["softmax", "fit_temperature", "expected_calibration_error", "nll"]
+__all__ = ["softmax", "fit_temperature", "reliability_bins", "expected_calibration_error", "nll"]
 
 
 def softmax(logits: np.ndarray, temperature: float = 1.0) -> np.ndarray:
@@ -43,18 +43,25 @@ def fit_temperature(logits: np.ndarray, labels: np.ndarray, bounds: tuple[float,
     return float(np.exp(res.x))
 
 
-def expected_calibration_error(probs: np.ndarray, labels: np.ndarray, n_bins: int = 15) -> float:
-    """ECE: sum over confidence bins of |accuracy - confidence| weighted by the bin's share."""
+def reliability_bins(probs: np.ndarray, labels: np.ndarray, n_bins: int = 15) -> list[dict]:
+    """Per equal-width confidence bin (lo, hi]: its share of the recordings, mean confidence and
+    accuracy (top class); empty bins are left out. ECE and the reliability plot read these."""
     probs = np.asarray(probs, dtype=np.float64)
     labels = np.asarray(labels)
     if len(labels) == 0:
-        return 0.0
+        return []
     conf = probs.max(axis=1)
     correct = probs.argmax(axis=1) == labels
     edges = np.linspace(0.0, 1.0, n_bins + 1)
-    ece = 0.0
+    out = []
     for lo, hi in zip(edges[:-1], edges[1:]):
         sel = (conf > lo) & (conf <= hi)
         if sel.any():
-            ece += sel.mean() * abs(correct[sel].mean() - conf[sel].mean())
-    return float(ece)
+            out.append({"lo": float(lo), "hi": float(hi), "n": int(sel.sum()), "share": float(sel.mean()),
+                        "confidence": float(conf[sel].mean()), "accuracy": float(correct[sel].mean())})
+    return out
+
+
+def expected_calibration_error(probs: np.ndarray, labels: np.ndarray, n_bins: int = 15) -> float:
+    """ECE: sum over confidence bins of |accuracy - confidence| weighted by the bin's share."""
+    return float(sum(b["share"] * abs(b["accuracy"] - b["confidence"]) for b in reliability_bins(probs, labels, n_bins)))

@@ -27,6 +27,7 @@ narrow-vs-paper-width note: parameters and FLOPs of both widths for one swipe, a
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import time
@@ -121,29 +122,42 @@ def unseen_bulk(per_category: int, takes: int, seed: int = EVAL_UNSEEN_SEED, pro
                     tool=_tool(sensors))
 
 
+@contextlib.contextmanager
+def simulated_arm(first_surface, sensors: str = "honest"):
+    """A simulated UR5 cell that has located (camera) and grasped the XELA-Sound tool, with the
+    signal model of `sensors`; yields `(record_one, set_surface)`: `record_one(surface, index, seed)
+    -> Recording` is one `record_swipe` on the cell's swipe site, `set_surface(surface)` swaps the
+    patch's material. Puts the tool back on a normal exit."""
+    from policies.locate import calibrate_cell, grasp_in_cell, place_tool
+    from policies.record import RecordConfig, record_swipe
+    from robots.sim.cell import SimCell, SimCellConfig
+
+    with SimCell.build(SimCellConfig(surface=first_surface, seed=0)) as cell:
+        cell.calibration = calibrate_cell(cell)
+        cell.tool = _tool(sensors)          # the signal model's tool of this bench row
+        grasp = grasp_in_cell(cell)
+        site, cfg = cell.swipe_site(), RecordConfig()
+
+        def record_one(s, i, sd):
+            return record_swipe(cell, site, sd, cfg, surface=s.name, category=s.category)[0]
+
+        yield record_one, cell.set_surface
+        place_tool(cell.robot, grasp.T_base_pad)
+
+
 def arm_recordings(per_category: int, seed: int = EVAL_ARM_SEED, out: str | None = None, progress: bool = False,
                    sensors: str = "honest") -> list:
     """One swipe of each of `per_category` fresh materials per category by the simulated UR5
     (camera locate, grasp, `record_swipe`); appended to `out` when given."""
     import tempfile
 
-    from policies.locate import calibrate_cell, grasp_in_cell, place_tool
-    from policies.record import RecordConfig, record_session, record_swipe
-    from robots.sim.cell import SimCell, SimCellConfig
+    from policies.record import record_session
     from robots.sim.surfaces import CATEGORIES, draw_unseen
 
     surfaces = [s for c in CATEGORIES for s in draw_unseen(c, per_category, seed)]
     out = out or str(Path(tempfile.mkdtemp(prefix="curlbot_arm_")) / "arm.h5")
-    with SimCell.build(SimCellConfig(surface=surfaces[0], seed=0)) as cell:
-        cell.calibration = calibrate_cell(cell)
-        cell.tool = _tool(sensors)          # the signal model's tool of this bench row
-        grasp = grasp_in_cell(cell)
-        site, cfg = cell.swipe_site(), RecordConfig()
-        recs = record_session(surfaces, 1, out,
-                              lambda s, i, sd: record_swipe(cell, site, sd, cfg, surface=s.name, category=s.category)[0],
-                              seed=seed, before_surface=cell.set_surface, progress=progress)
-        place_tool(cell.robot, grasp.T_base_pad)
-    return recs
+    with simulated_arm(surfaces[0], sensors) as (record_one, set_surface):
+        return record_session(surfaces, 1, out, record_one, seed=seed, before_surface=set_surface, progress=progress)
 
 
 def score(clf, recordings) -> dict:

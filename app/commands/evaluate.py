@@ -1,6 +1,7 @@
 """`curlbot evaluate`: cross-validation (unknown-material k-fold, leave-one-material-out or
 known-material splits) with metrics as JSON and a confusion-matrix PNG, the classical baselines
-scored on the same splits beside the network; or, with `--checkpoint`, a trained model scored on
+(MFCC statistics + centroid / k-NN / logistic regression, and the signal ceiling: classical
+signal features + gradient boosting) scored on the same splits beside the network; or, with `--checkpoint`, a trained model scored on
 a dataset, refusing (or, with `--mark-overlap`, marking) recordings of materials the checkpoint
 was trained or validated on."""
 
@@ -14,6 +15,9 @@ from pathlib import Path
 from app.commands.train import add_config_arguments, config_from_args
 
 BASELINES = ("mfcc-stats-centroid", "mfcc-stats-knn", "mfcc-stats-logreg")
+#: The signal ceiling (perception.models.signal_ceiling: spectral/MFCC statistics of audio-rate
+#: streams, level/spread/slope/spectra of tactile ones, gradient boosting), scored on the same splits.
+SIGNAL_CEILING = "signal-ceiling"
 
 
 def _score_checkpoint(args: argparse.Namespace) -> tuple[dict, list[str]]:
@@ -100,6 +104,11 @@ def _cross_validate(args: argparse.Namespace) -> tuple[dict, list[str]]:
             b = cross_validate(recs, dataclasses.replace(cfg, model=name, model_params={}), splits, seeds=[0],
                                features=feats, progress=False)
             result["baselines"][name] = b["accuracy_mean"]
+        if not args.no_signal_ceiling:
+            from perception.evaluation import cross_validate_ceiling
+            # the signal ceiling reads the raw signals (its own front end), not the config's features
+            c = cross_validate_ceiling(recs, splits, cfg.modalities, cfg.label, progress=not args.quiet)
+            result["baselines"][SIGNAL_CEILING] = c["accuracy"]
         best = max(result["baselines"], key=result["baselines"].get)
         result["best_baseline"] = best
         result["network_minus_best_baseline"] = result["accuracy_mean"] - result["baselines"][best]
@@ -143,6 +152,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--seeds", type=int, default=1, help="training repeats with seeds 0..N-1")
     parser.add_argument("--refit", action="store_true", help="retrain on all training data for the early-stopped epochs")
     parser.add_argument("--no-baselines", action="store_true", help="skip the classical baselines")
+    parser.add_argument("--no-signal-ceiling", action="store_true",
+                        help="skip the signal-ceiling baseline (classical signal features + gradient boosting)")
     parser.add_argument("--out-dir", default="evaluation", help="metrics.json and confusion.png go here")
     parser.add_argument("--json", action="store_true", help="print all metrics")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
