@@ -43,6 +43,7 @@ __all__ = [
     "known_material_take_split",
     "assert_no_leak",
     "classification_metrics",
+    "save_figure",
     "plot_confusion",
     "cross_validate",
     "cross_validate_ceiling",
@@ -167,6 +168,18 @@ def classification_metrics(y_true: Sequence[int], y_pred: Sequence[int], classes
             "recall": recall, "confusion": cm.tolist(), "classes": list(classes), "n": int(len(y_true))}
 
 
+def save_figure(fig, path: str | Path, dpi: int = 120) -> Path:
+    """Lay out, write (parents made) and close a matplotlib figure; the PNG's path."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
 def plot_confusion(confusion: Sequence[Sequence[int]], classes: Sequence[str], path: str | Path,
                    title: str = "") -> Path:
     """Row-normalised confusion matrix as a PNG (matplotlib, Agg)."""
@@ -189,12 +202,7 @@ def plot_confusion(confusion: Sequence[Sequence[int]], classes: Sequence[str], p
     ax.set_xlabel("predicted")
     ax.set_ylabel("true")
     ax.set_title(title)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def cross_validate(recordings: Sequence[Recording], config: TrainConfig, splits: Sequence[Split],
@@ -343,9 +351,4 @@ def plot_reliability(curves: dict[str, tuple[np.ndarray, np.ndarray]], path: str
     ax.set_ylabel("accuracy in the bin")
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=7, loc="upper left")
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

@@ -44,6 +44,8 @@ from pathlib import Path
 
 import numpy as np
 
+from reasoning.properties import CLASSES as CATEGORY_NAMES
+
 NAME = "recognition"
 HELP = "ORACLE (true parameters) / signal ceiling (classical features) / shipped network on never-seen materials"
 
@@ -60,6 +62,8 @@ RECAL_TAKES = 2
 PARAMS10 = ("mu_kinetic", "mu_static", "mu_v_slope_s_per_m", "stick_slip", "stiffness_n_per_m", "roughness_rms_m",
             "corr_length_m", "radiation_gain", "restitution", "pad_mu_ratio")
 _LOG_PARAMS = {"stiffness_n_per_m", "roughness_rms_m", "corr_length_m"}
+#: The classifiers' class order: the trainer's, alphabetical (the shipped network's `classes`).
+CLASSES = tuple(sorted(CATEGORY_NAMES))
 MODELS = ("ORACLE_params10", "ORACLE_params_all", "signal_ceiling", "network")
 MODEL_LABELS = {
     "ORACLE_params10": "ORACLE: the material's ten true drawn parameters (reads simulator truth on purpose)",
@@ -73,7 +77,7 @@ _SIM_CODE = ("app/simdata/swipes.py", "robots/sim/synthesis.py", "robots/sim/sur
 _MODEL_CODE = ("perception/models/signal_ceiling.py", "perception/features.py", "perception/training.py",
                "perception/probability.py")
 #: Bump when this file changes how a stored result is made.
-_VERSION = 1
+_VERSION = 2
 _ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -121,17 +125,15 @@ def fit_oracle(per_category: int, full: bool = False, seed: int = 0):
 
     surfaces = [s for c in CATEGORIES for s in draw_unseen(c, per_category, seed)]
     X = np.stack([oracle_vector(s, full) for s in surfaces])
-    y = np.array([CATEGORIES.index(s.category) for s in surfaces])
+    y = np.array([CLASSES.index(s.category) for s in surfaces])
     early = len(y) >= 80  # enough rows for a 20 % validation share of every class
     return HistGradientBoostingClassifier(max_iter=500, learning_rate=0.05, early_stopping=early,
                                           validation_fraction=0.2, n_iter_no_change=20, random_state=0).fit(X, y)
 
 
 def oracle_logits(model, surfaces, full: bool) -> np.ndarray:
-    """Log-probabilities (n, 8) of the ORACLE for `surfaces`, in `CATEGORIES` order."""
-    from robots.sim.surfaces import CATEGORIES
-
-    p = np.zeros((len(surfaces), len(CATEGORIES)))
+    """Log-probabilities (n, 8) of the ORACLE for `surfaces`, columns in `CLASSES` order."""
+    p = np.zeros((len(surfaces), len(CLASSES)))
     p[:, model.classes_] = model.predict_proba(np.stack([oracle_vector(s, full) for s in surfaces]))
     return np.log(np.clip(p, 1e-12, None))
 
@@ -241,7 +243,7 @@ def _plots(result: dict, store_logits: dict, ys: dict, plot_dir: Path) -> list[s
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from perception.evaluation import plot_confusion, plot_reliability
+    from perception.evaluation import plot_confusion, plot_reliability, save_figure
     from perception.probability import softmax
 
     classes = result["classes"]
@@ -264,12 +266,7 @@ def _plots(result: dict, store_logits: dict, ys: dict, plot_dir: Path) -> list[s
         ax.set_title(f"{s}: {result['sets'][s]['materials']} never-seen materials, {result['sets'][s]['n']} recordings",
                      fontsize=9)
         ax.legend(fontsize=7, ncol=3, loc="upper right")
-    fig.tight_layout()
-    p = plot_dir / "accuracy_per_category.png"
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=120)
-    plt.close(fig)
-    files.append(str(p))
+    files.append(str(save_figure(fig, plot_dir / "accuracy_per_category.png")))
     for s in sets:
         for m in models:
             r = result["sets"][s]["models"][m]
@@ -325,8 +322,8 @@ def run(args: argparse.Namespace) -> dict:
     check_signal_model(provenance_of(net), expected_signal_model("honest"), str(DEFAULT_CHECKPOINT),
                        retrain_hint="retrain it (docs/shipped_model.md)")
     classes = list(net.classes)
-    if classes != sorted(CATEGORIES):
-        raise ConfigError(f"the shipped classifier's classes {classes}; expected the eight categories {sorted(CATEGORIES)}")
+    if classes != list(CLASSES):
+        raise ConfigError(f"the shipped classifier's classes {classes}; expected the eight categories {list(CLASSES)}")
 
     # ---- the evaluation and recalibration sets (recordings cached as they finish)
     plan = {"bulk": ("eval", "bulk", args.per_category, EVAL_BULK_SEED),
@@ -335,10 +332,13 @@ def run(args: argparse.Namespace) -> dict:
             "recal_arm": ("recal", "arm", args.recal_arm_per_category, RECAL_ARM_SEED)}
     plan = {k: v for k, v in plan.items() if v[2] > 0}
     recs: dict[str, list] = {}
+    set_ids: dict[str, str] = {}   # what a set is made of: its stored results are filed under it
     for name, (_, kind, n, seed) in plan.items():
         t0 = time.perf_counter()
         takes = args.takes if name == "bulk" else RECAL_TAKES
-        path = out_dir / "sets" / (f"{name}_{seed}_{n}x{takes}.h5" if kind == "bulk" else f"{name}_{seed}.h5")
+        set_ids[name] = f"{name}_{seed}_{n}x{takes}" if kind == "bulk" else f"{name}_{seed}_{n}"
+        # an arm file is extended by a larger set (round robin, seeds per material): one file per seed
+        path = out_dir / "sets" / (f"{set_ids[name]}.h5" if kind == "bulk" else f"{name}_{seed}.h5")
         path.parent.mkdir(parents=True, exist_ok=True)
         recs[name] = (_bulk_set(path, n, takes, seed, args.resume, prog) if kind == "bulk"
                       else _arm_set(path, n, seed, args.resume, prog))
@@ -354,8 +354,8 @@ def run(args: argparse.Namespace) -> dict:
     ys = {name: np.array([classes.index(r.category) for r in rs]) for name, rs in recs.items()}
 
     # ---- the models, fitted lazily (a resumed run with every result stored fits nothing)
-    setting = {k: getattr(args, k) for k in ("per_category", "takes", "arm_per_category", "recal_per_category",
-                                             "recal_arm_per_category", "oracle_fit_per_category", "tiny")}
+    # what the models are made of (a set's own setting is in its file name under results/)
+    setting = {k: getattr(args, k) for k in ("oracle_fit_per_category", "tiny")}
     key = {"logits": {"checkpoint_sha256": _sha_files([DEFAULT_CHECKPOINT.relative_to(_ROOT)]),
                       "sim_code": _sha_files(_SIM_CODE), "model_code": _sha_files(_MODEL_CODE),
                       "setting": setting, "version": _VERSION}}
@@ -398,7 +398,7 @@ def run(args: argparse.Namespace) -> dict:
     t0 = time.perf_counter()
     for m in MODELS:
         for name in recs:
-            stored[(m, name)] = store.get(f"{m}/{name}.json", lambda m=m, name=name: logits_of(m, name), "logits")
+            stored[(m, name)] = store.get(f"{m}/{set_ids[name]}.json", lambda m=m, name=name: logits_of(m, name), "logits")
     timings["scoring_s"] = round(time.perf_counter() - t0, 1)
 
     # ---- figures: accuracy, per category, confusion, ECE before/after recalibration
@@ -407,7 +407,10 @@ def run(args: argparse.Namespace) -> dict:
                     "models": MODEL_LABELS, "sets": {}}
     for name in [n for n in recs if plan[n][0] == "eval"]:
         kind, n, seed = plan[name][1:]
+        # recalibrated on held-out materials swiped the same way; the arm set also on the bulk ones
+        # (what a user without arm recordings of extra materials could do)
         recal = f"recal_{kind}" if f"recal_{kind}" in recs else None
+        other = "recal_bulk" if kind == "arm" and "recal_bulk" in recs else None
         entry = {"materials": len({r.material for r in recs[name]}), "n": len(recs[name]),
                  "source": (f"draw_unseen(category, {n}, seed={seed}), "
                             + (f"{args.takes} bulk swipes each, pressed at the policy's 1.0 N" if kind == "bulk" else
@@ -421,6 +424,8 @@ def run(args: argparse.Namespace) -> dict:
             r = {"label": MODEL_LABELS[m], "temperature": T, **_metrics(logits[(m, name)], T, ys[name], classes)}
             if recal is not None:
                 r["recalibrated"] = recalibrate(logits[(m, recal)], ys[recal], logits[(m, name)], ys[name], T)
+            if other is not None:
+                r["recalibrated_on_bulk"] = recalibrate(logits[(m, other)], ys[other], logits[(m, name)], ys[name], T)
             entry["models"][m] = r
         result["sets"][name] = entry
     result["signal_ceiling_training"] = stored[("signal_ceiling", next(iter(recs)))].get("info", {})

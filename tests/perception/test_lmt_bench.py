@@ -74,7 +74,8 @@ def test_evaluate_known_protocol_runs_on_an_lmt_folder_and_prints_baselines(lmt_
                  "--label", "surface", "--test-takes", "9", "10", "--out-dir", str(tmp_path / "ev"), "--quiet"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert set(out["baselines"]) == {"mfcc-stats-centroid", "mfcc-stats-knn", "mfcc-stats-logreg", "signal-ceiling"}
-    assert 0.0 <= out["baselines"]["signal-ceiling"] <= 1.0 and out["best_baseline"] in out["baselines"]
+    # the signal ceiling (classical features + gradient boosting) separates the tone bands too
+    assert out["baselines"]["signal-ceiling"] >= 0.9
     metrics = json.loads((tmp_path / "ev" / "metrics.json").read_text())
     assert metrics["label"] == "surface" and len(metrics["classes"]) == 9
     assert sum(map(sum, metrics["confusion"])) == 18  # takes 9 and 10 of each texture

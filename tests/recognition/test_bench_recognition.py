@@ -15,7 +15,7 @@ def test_the_oracle_reads_the_true_parameters_and_names_fresh_materials_far_abov
     model = recognition.fit_oracle(60, seed=0)
     fresh = [s for c in CATEGORIES for s in draw_unseen(c, 10, recognition.EVAL_BULK_SEED)]
     P = np.exp(recognition.oracle_logits(model, fresh, full=False))
-    y = np.array([CATEGORIES.index(s.category) for s in fresh])
+    y = np.array([recognition.CLASSES.index(s.category) for s in fresh])   # the columns' order
     assert np.allclose(P.sum(1), 1.0)
     assert np.mean(P.argmax(1) == y) >= 0.5       # chance is 1/8
     assert len(recognition.oracle_vector(fresh[0])) == len(recognition.PARAMS10) == 10
@@ -44,6 +44,8 @@ def test_tiny_bench_reports_every_model_on_every_category_with_the_oracle_labell
         assert ("ORACLE" in r["label"]) == name.startswith("ORACLE")
         rc = r["recalibrated"]   # refitted on the recalibration draws, never the evaluation seeds
         assert rc["heldout_n"] == 16 and rc["temperature_after"] > 0
+    # even on 8 materials the true parameters name most categories (chance: 1 of 8)
+    assert bulk["models"]["ORACLE_params10"]["accuracy"] >= 0.5
     assert "3200000" in bulk["recalibration_set"] and "3000000" in bulk["source"]
     assert "ORACLE" in json.dumps(res["models"]) and "mean nothing" in res["note"]
     # the plots exist, one confusion matrix per model, a reliability diagram
