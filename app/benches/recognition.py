@@ -261,7 +261,8 @@ def _plots(result: dict, store_logits: dict, ys: dict, plot_dir: Path) -> list[s
                    label=f"{m} {r['accuracy']:.0%}")
         ax.axhline(1 / len(classes), color="0.5", ls=":", lw=1, label="chance")
         ax.set_xticks(range(len(classes) + 1), classes + ["ALL"], rotation=30, ha="right", fontsize=8)
-        ax.set_ylim(0, 1)
+        ax.set_ylim(0, 1.32)   # headroom for the legend above the bars
+        ax.set_yticks(np.linspace(0, 1, 6))
         ax.set_ylabel("accuracy")
         ax.set_title(f"{s}: {result['sets'][s]['materials']} never-seen materials, {result['sets'][s]['n']} recordings",
                      fontsize=9)
