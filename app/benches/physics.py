@@ -111,7 +111,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out-dir", type=output_dir(), default="runs/bench_physics")
     parser.add_argument("--resume", action="store_true", help="reuse finished results in --out-dir")
     parser.add_argument("--fresh", action="store_true", help="rerun everything, overwriting --out-dir")
-    parser.add_argument("--product-per-category", type=int, default=2,
+    parser.add_argument("--product-per-category", type=nonneg_int, default=2,
                         help="PRODUCT row: never-seen materials per category and shot type on which the main job "
                              "itself runs (run_pipeline: arm swipes, arm rollouts, the lane camera's verdict; "
                              "~15 s each; default 2: 16 per shot type; 0 skips the row)")

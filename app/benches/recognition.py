@@ -44,6 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
+from app.argtypes import input_file, nonneg_int, positive_int
 from reasoning.properties import CLASSES as CATEGORY_NAMES
 
 NAME = "recognition"
@@ -82,23 +83,23 @@ _ROOT = Path(__file__).resolve().parents[2]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--per-category", type=int, default=10, help="never-seen bulk materials per category (default 10: 80)")
-    parser.add_argument("--takes", type=int, default=4, help="bulk swipes per never-seen material (default 4)")
-    parser.add_argument("--arm-per-category", type=int, default=10,
+    parser.add_argument("--per-category", type=positive_int, default=10, help="never-seen bulk materials per category (default 10: 80)")
+    parser.add_argument("--takes", type=positive_int, default=4, help="bulk swipes per never-seen material (default 4)")
+    parser.add_argument("--arm-per-category", type=nonneg_int, default=10,
                         help="never-seen materials per category swiped once by the simulated arm (default 10: 80; 0: skip)")
-    parser.add_argument("--recal-per-category", type=int, default=5,
+    parser.add_argument("--recal-per-category", type=nonneg_int, default=5,
                         help="recalibration materials per category, bulk, 2 takes each (default 5)")
-    parser.add_argument("--recal-arm-per-category", type=int, default=2,
+    parser.add_argument("--recal-arm-per-category", type=nonneg_int, default=2,
                         help="recalibration materials per category swiped by the arm (default 2)")
-    parser.add_argument("--oracle-fit-per-category", type=int, default=400,
+    parser.add_argument("--oracle-fit-per-category", type=positive_int, default=400,
                         help="draws per category (training seed family) the ORACLE is fitted on (default 400)")
-    parser.add_argument("--train-data", default=None,
+    parser.add_argument("--train-data", type=input_file, default=None,
                         help="the shipped model's training set (`curlbot generate --takes 2 --unseen-per-category 24 "
                              "--seed 0`); default: generated into --out-dir")
     parser.add_argument("--out-dir", default="runs/bench_recognition")
     parser.add_argument("--resume", action="store_true", help="reuse finished sets and results in --out-dir")
     parser.add_argument("--fresh", action="store_true", help="rerun everything, overwriting --out-dir")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    parser.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1)")
     parser.add_argument("--no-progress", action="store_true", help="hide progress bars")
     parser.add_argument("--tiny", action="store_true",
                         help="CI setting: 1 material per category, 1 take, no arm, 16 catalog recordings to train on (not the recipe)")
