@@ -256,7 +256,8 @@ def _perceive_xela(cell_or_factory, cfg: PipelineConfig, report: PipelineReport,
         cell.signal_model, "curlbot train --data D --config shipped (docs/shipped_model.md)",
         "(given object)" if cfg.classifier is not None else str(classifier_path_of(cfg))))
     grasp = stage("locate+grasp", lambda: grasp_in_cell(cell))
-    rec_cfg = RecordConfig(modalities=tuple(classifier.modalities))
+    # the cell's own swipe settings (a real cell's [swipe] section): issue 26 item 3
+    rec_cfg = RecordConfig.for_cell(cell.swipe_settings(), modalities=tuple(classifier.modalities))
     site0 = cell.swipe_site()
     swipes: list[dict] = []
     recordings: list = []

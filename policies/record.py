@@ -44,7 +44,7 @@ import numpy as np
 
 from perception.recording import Recording, Signal
 from reasoning.errors import ConfigError, CurlbotError
-from robots.cell import SensorStreams, SwipeSite
+from robots.cell import SensorStreams, SwipeSettings, SwipeSite
 from robots.errors import SafetyError
 from robots.interface import Robot, SwipeLog, reachable_or_raise
 from robots.planning import plan_line, trapezoid_profile
@@ -104,17 +104,27 @@ class RecordConfig:
     press_n: float | None = None
     normal_offset_counts: float = 38000.0
     normal_counts_per_n: float = 1000.0
-    speed_mps: float = 0.25
-    accel_mps2: float = 1.2
-    distance_m: float = 0.3
-    approach_m: float = 0.01
-    search_m: float = 0.02
-    probe_mps: float = 0.01
-    force_limit_n: float = 10.0
+    speed_mps: float = SwipeSettings.speed_mps
+    accel_mps2: float = SwipeSettings.accel_mps2
+    distance_m: float = SwipeSettings.distance_m
+    approach_m: float = SwipeSettings.approach_m
+    search_m: float = SwipeSettings.search_m
+    probe_mps: float = SwipeSettings.probe_mps
+    force_limit_n: float = SwipeSettings.force_limit_n
     retract_m: float = 0.05
     sound_yaw_deg: float = 90.0
-    sound_offset_m: float = 0.04
+    sound_offset_m: float = SwipeSettings.sound_offset_m
     modalities: tuple[str, ...] = ("sound", "accel", "friction", "normal")
+
+    @classmethod
+    def for_cell(cls, settings: SwipeSettings, **overrides) -> "RecordConfig":
+        """The procedure with a cell's swipe settings (`Cell.swipe_settings()`: the real cell's
+        `[swipe]` section, the simulated cell's config); `overrides` (e.g. modalities) win."""
+        fields = {f.name: getattr(settings, f.name) for f in dataclasses.fields(SwipeSettings)}
+        if fields["threshold_n"] is None:
+            del fields["threshold_n"]
+        fields.update(overrides)
+        return cls(**fields)
 
     @property
     def contact_threshold_n(self) -> float:

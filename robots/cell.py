@@ -27,7 +27,7 @@ import numpy as np
 from robots.interface import Robot, SwipeLog
 
 __all__ = ["Cell", "ForceProbe", "Frame", "LaneView", "NoiseModel", "Patch", "SensorStreams", "ShotLog",
-           "Stream", "StreamCapture", "SwipeSite", "ToolGeometry", "clear_view"]
+           "Stream", "StreamCapture", "SwipeSettings", "SwipeSite", "ToolGeometry", "clear_view"]
 
 
 # ------------------------------------------------------------------------------ what crosses
@@ -93,6 +93,30 @@ class SwipeSite:
         """The same site moved `offset_m` [m] across the track (base y): a fresh track."""
         return SwipeSite((self.start_xy_m[0], self.start_xy_m[1] + offset_m), self.surface_z_m,
                          self.direction, self.R_tool_down)
+
+
+@dataclass(frozen=True)
+class SwipeSettings:
+    """How a cell swipes (seed 001 Appendix A unless its cell file says otherwise): the one source
+    of these settings for the job, `curlbot record` and the dry run (`Cell.swipe_settings()`; a
+    real cell's `[swipe]` section, a simulated cell's `SimCellConfig.swipe`).
+
+    speed_mps / accel_mps2 / distance_m: the swipe (0.25 m/s, 1.2 m/s^2, 0.3 m). approach_m: the
+    descent starts this far above the expected surface [m]; search_m: how far below it contact
+    may still come [m]; probe_mps: descent speed [m/s]; sound_offset_m: the sound track beside
+    the haptic one [m]; force_limit_n: the arm's force guard during the swipe [N];
+    threshold_n: the descent's stop force [N] (None: the tool's raw-count threshold).
+    """
+
+    speed_mps: float = 0.25
+    accel_mps2: float = 1.2
+    distance_m: float = 0.3
+    approach_m: float = 0.01
+    search_m: float = 0.02
+    probe_mps: float = 0.01
+    sound_offset_m: float = 0.04
+    force_limit_n: float = 10.0
+    threshold_n: float | None = None
 
 
 @dataclass(frozen=True)
@@ -233,6 +257,8 @@ class Cell(Protocol):
     def view_clear_q(self) -> tuple[float, ...]: ...
 
     def swipe_site(self) -> SwipeSite: ...
+
+    def swipe_settings(self) -> SwipeSettings: ...
 
     def patch(self) -> Patch: ...
 

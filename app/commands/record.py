@@ -83,11 +83,8 @@ def _run_real(args: argparse.Namespace, make_robot=None, *, cell_options: dict |
     with stopping_on_error(robot):
         confirm(f"The arm at {cfg.host} will run the motions above {args.swipes} time(s) over '{name}'.",
                 args, stdin=stdin)
-    rec_cfg = RecordConfig(threshold_n=args.threshold_n if args.threshold_n is not None else cfg.contact_threshold_n,
-                           speed_mps=cfg.swipe_speed_mps, accel_mps2=cfg.swipe_accel_mps2,
-                           distance_m=cfg.swipe_distance_m, approach_m=cfg.approach_m, search_m=cfg.search_m,
-                           probe_mps=cfg.probe_speed_mps, force_limit_n=cfg.force_limit_n,
-                           sound_offset_m=cfg.sound_offset_m, modalities=("sound", "friction", "normal"))
+    rec_cfg = RecordConfig.for_cell(cfg.swipe_settings(), modalities=("sound", "friction", "normal"),
+                                    **({} if args.threshold_n is None else {"threshold_n": args.threshold_n}))
     t0 = time.perf_counter()
     try:
         cell = RealCell.connect(cfg, robot=robot, **dict(cell_options or {}))

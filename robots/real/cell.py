@@ -53,8 +53,8 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from reasoning.errors import ConfigError, CurlbotError
-from robots.cell import Frame, LaneView, NoiseModel, Patch, SensorStreams, ShotLog, Stream, SwipeSite, \
-    ToolGeometry, clear_view
+from robots.cell import Frame, LaneView, NoiseModel, Patch, SensorStreams, ShotLog, Stream, SwipeSettings, \
+    SwipeSite, ToolGeometry, clear_view
 from robots.errors import IKError, RobotError, SafetyError
 from robots.interface import reachable_or_raise
 from robots.real.config import DEVICE_SECTIONS, DevicesConfig
@@ -185,6 +185,14 @@ class RealCellConfig:
         return ToolGeometry(marker_id=int(self.tool_marker_id), marker_m=float(self.tool_marker_m),
                             pad_below_marker_m=float(self.tool_pad_below_marker_m),
                             top_height_m=None if self.tool_top_height_m is None else float(self.tool_top_height_m))
+
+    def swipe_settings(self) -> SwipeSettings:
+        """The `[swipe]` section's motion settings: what the job, `curlbot record` and the dry run swipe with."""
+        return SwipeSettings(speed_mps=float(self.swipe_speed_mps), accel_mps2=float(self.swipe_accel_mps2),
+                             distance_m=float(self.swipe_distance_m), approach_m=float(self.approach_m),
+                             search_m=float(self.search_m), probe_mps=float(self.probe_speed_mps),
+                             sound_offset_m=float(self.sound_offset_m), force_limit_n=float(self.force_limit_n),
+                             threshold_n=float(self.contact_threshold_n))
 
     def make_lane_view(self) -> LaneView:
         """The `LaneView` of the `[lane_view]` section (ConfigError naming what is missing)."""
@@ -834,6 +842,9 @@ class RealCell:
         d = np.array([*c.swipe_direction, 0.0]) / np.linalg.norm(c.swipe_direction)
         return SwipeSite(start_xy_m=tuple(map(float, c.swipe_start_xy_m)), surface_z_m=float(c.surface_z_m),
                          direction=tuple(map(float, d)), R_tool_down=self.robot.kin.fk(self.robot.model.q_home)[:3, :3])
+
+    def swipe_settings(self) -> SwipeSettings:
+        return self.config.swipe_settings()
 
     def patch(self) -> Patch:
         c = self.config

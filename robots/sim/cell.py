@@ -20,7 +20,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from robots.cell import Frame, NoiseModel, Patch, SensorStreams, ShotLog, SwipeSite, ToolGeometry
+from robots.cell import Frame, NoiseModel, Patch, SensorStreams, ShotLog, SwipeSettings, SwipeSite, ToolGeometry
 from robots.sim.sensors import SIGNAL_MODEL_VERSION, XelaSoundTool
 
 __all__ = ["MAIN_JOB_DRAW_SEED", "PATCH_STIFFNESS_RANGE_NPM", "PLACEMENT_REGION", "SimCapture", "SimCell",
@@ -193,7 +193,8 @@ class SimCellConfig:
     block_*: the blocks' restitution [-], mass [kg] and edge [m] (the material table's);
     calibration_path: the fixed camera's calibration store (default:
     `robots.model.cache_dir() / "camera_sim.json"`); hook(world): called once the cell is
-    built (tests provoke faults with it)."""
+    built (tests provoke faults with it); swipe: how the cell swipes (`SwipeSettings`, seed 001
+    Appendix A by default)."""
 
     surface: object = None
     seed: int = 0
@@ -204,6 +205,7 @@ class SimCellConfig:
     block_size_m: float = 0.04
     calibration_path: str | None = None
     hook: Callable[[object], None] | None = None
+    swipe: SwipeSettings = field(default_factory=SwipeSettings)
 
 
 class SimCell:
@@ -264,6 +266,9 @@ class SimCell:
 
     def swipe_site(self) -> SwipeSite:
         return sim_site(self.world, self.robot)
+
+    def swipe_settings(self) -> SwipeSettings:
+        return self.config.swipe
 
     def patch(self) -> Patch:
         cfg = self.world.config

@@ -9,7 +9,7 @@ from robots.sim.cell import SimCell, SimCellConfig
 
 def test_the_simulated_and_the_real_cell_have_every_member_of_the_protocol():
     for cls in (SimCell, RealCell):
-        missing = [m for m in ("fixed_camera", "tool_geometry", "view_clear_q", "swipe_site", "patch", "capture",
+        missing = [m for m in ("fixed_camera", "tool_geometry", "view_clear_q", "swipe_site", "swipe_settings", "patch", "capture",
                                "mount_force_probe", "sheet", "arm_limits", "shoot", "truth", "close")
                    if not callable(getattr(cls, m, None))]
         assert missing == [], (cls.__name__, missing)

@@ -84,7 +84,7 @@ def test_slide_task_decides_only_from_the_camera_and_the_robots_own_release(mode
 #: the procedures ask for with a default).
 CELL_MEMBERS = {"robot", "signal_model", "calibration", "noise", "release_latency_s", "calibration_path",
                 "can_self_calibrate", "fixed_camera", "nominal_camera", "tool_geometry", "view_clear_q",
-                "swipe_site", "patch", "show_board", "capture", "mount_force_probe", "sheet", "arm_limits", "shoot", "truth", "close"}
+                "swipe_site", "swipe_settings", "patch", "show_board", "capture", "mount_force_probe", "sheet", "arm_limits", "shoot", "truth", "close"}
 
 
 class SealedCell:

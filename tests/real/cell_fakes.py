@@ -121,6 +121,7 @@ reduced_speed = {reduced}
 
 [swipe]
 swipe_distance_m = {distance}
+{swipe}
 
 [lane_view]
 K = [[724.264, 0.0, 399.5], [0.0, 724.264, 299.5], [0.0, 0.0, 1.0]]
@@ -196,8 +197,9 @@ class FakeCell:
 @contextlib.contextmanager
 def fake_cell(tmp_path: Path, *, fixed_image: np.ndarray | None = None, lane_image: np.ndarray | None = None,
               latency_s: float | None = 0.030, reduced: bool = False, distance_m: float = 0.10,
-              n_messages: int = 12000, calibration: str = "camera.json"):
-    """All fakes running and a cell file naming them (see the module docstring)."""
+              n_messages: int = 12000, calibration: str = "camera.json", swipe: str = ""):
+    """All fakes running and a cell file naming them (see the module docstring); `swipe`: more
+    lines of its `[swipe]` section."""
     fixed = write_frames(tmp_path / "fixed", fixed_image if fixed_image is not None else blank_image())
     lane = write_frames(tmp_path / "lane", lane_image if lane_image is not None else blank_image())
     with FakeXelaServer(xela_messages(n_messages), rate_hz=200.0) as xela, \
@@ -205,6 +207,6 @@ def fake_cell(tmp_path: Path, *, fixed_image: np.ndarray | None = None, lane_ima
         path = tmp_path / "cell.toml"
         path.write_text(CELL_TEMPLATE.format(
             calibration=calibration, reduced=str(reduced).lower(), distance=distance_m, xela_port=xela.port,
-            gripper_port=grip.port, fixed=fixed, lane=lane,
+            gripper_port=grip.port, fixed=fixed, lane=lane, swipe=swipe,
             latency="" if latency_s is None else f"release_latency_s = {latency_s}"))
         yield FakeCell(path, xela, grip, FakeSoundDevice(max_blocks=100_000))

@@ -155,3 +155,34 @@ def test_a_fault_in_the_shot_stops_the_arm_and_keeps_the_recording(tmp_path, ren
     assert not set(names[k + 1:]) & MOTION_CALLS                 # nothing moved after the fault
     assert np.allclose(arm.velocity_ub, 0.0)                     # not left moving
     assert len(read_dataset(tmp_path / "recordings.h5").recordings) == 1
+
+
+def test_the_job_swipes_with_the_cell_files_swipe_settings(tmp_path, rendered):
+    """The job's swipes take the cell file's `[swipe]` speed and force limit (issue 26 item 3):
+    edited away from the defaults (0.25 m/s, 10 N), the commanded swipe speed, the arm's peak
+    speedL during the force-held pass and its force guard during the swipe follow the file."""
+    seen = []
+    with _cell(tmp_path, rendered, swipe="swipe_speed_mps = 0.2\nforce_limit_n = 7.0") as fk:
+        def make(host, ur5, speed_fraction=1.0):
+            robot = fk.make_robot(host, ur5, speed_fraction)
+            inner = robot.swipe
+
+            def spy(T_start, direction, distance_m, speed_mps, accel_mps2, force_n=None):
+                seen.append((speed_mps, robot.limits.force_max_n, force_n))
+                return inner(T_start, direction, distance_m, speed_mps, accel_mps2, force_n)
+
+            robot.swipe = spy
+            return robot
+
+        from app.commands.real_job import run_real
+
+        rc = run_real(_args(fk.path), make_robot=make, classifier=RealClassifier(),
+                      cell_options={"sound_backend": fk.sound, "out": tmp_path / "r.h5"})
+        arm = fk.arm
+    assert rc == 0
+    assert [(s, f) for s, f, _ in seen] == [(0.2, 7.0), (0.2, 7.0)]        # haptic and sound pass
+    assert arm is not None and seen[0][2] == pytest.approx(1.0)            # pressed at the threshold
+    names = arm.names()
+    k0, k1 = names.index("forceMode"), names.index("forceModeStop")
+    peak = max(np.linalg.norm(arm.calls[i][1][0][:3]) for i in range(k0, k1) if names[i] == "speedL")
+    assert peak == pytest.approx(0.2, abs=1e-9)
