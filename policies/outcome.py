@@ -86,7 +86,10 @@ def observe_shot(log: ShotLog) -> ShotObservation:
     """What the cell observed of a shot: the release as the robot knows it and the stops of the
     blocks in `log.colors` (a, and b unless it was a slide) measured in the lane image."""
     view = log.lane_view
-    seen = measure_blocks(log.lane_image, lane_camera(view, log.lane_image), log.colors, view.block_top_z_m)
+    if log.stops_m is not None:        # a cell that states the stops (the dry run: the plan's)
+        seen = {k: np.asarray(log.stops_m[k], float) for k in log.colors}
+    else:
+        seen = measure_blocks(log.lane_image, lane_camera(view, log.lane_image), log.colors, view.block_top_z_m)
     y0 = float(view.lane_y_m)
     nan2 = (float("nan"), float("nan"))
     (ca, cya) = (float(seen["a"][0]), float(seen["a"][1]) - y0)

@@ -150,7 +150,8 @@ class ShotLog:
     speed along the lane [m/s], and from what: "measured TCP" or "commanded") and the lane
     camera's image once the blocks rest (the arm moved out of view first); `colors`: block name
     ("a", and "b" unless a slide) -> its rgb in [0, 1]; `frames`: lane-camera images during the
-    shot when video was asked for."""
+    shot when video was asked for; `stops_m`: block name -> its rest (x, y) [m] when the cell
+    states them instead of imaging them (the dry run's cell: the plan's stops), else None."""
 
     release_x_m: float
     release_v_mps: float
@@ -159,6 +160,7 @@ class ShotLog:
     lane_view: LaneView = field(repr=False)
     colors: Mapping[str, Sequence[float]] = field(default_factory=dict)
     frames: tuple = field(repr=False, default=())
+    stops_m: Mapping[str, tuple[float, float]] | None = None
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,10 @@ Conventions (one, for the whole project; see docs/robot.md):
 - Every command is checked BEFORE anything moves (reach via IK, joint position and speed limits,
   workspace, TCP speed/acceleration, contact force); an unsafe command raises `SafetyError`
   naming the value and the limit. `with robot:` stops the arm whenever the block is left.
+- The checking and the planning live here, once: `Robot`'s public motion methods check the
+  command, plan it (`plan_joint`, `plan_linear`, `plan_swipe`) and hand the checked plan to the
+  backend's `_exec_*` method, which only executes it. So every backend refuses the same command
+  with the same message (tests/robots/test_checked_commands.py).
 
 Seed 001 Sec. IV-A / Appendix A: the swipe (0.25 m/s, 1.2 m/s^2, 0.3 m, pressed until the
 normal force passes a threshold); Sec. V: the curling release (open the gripper at x_r, v_r).
@@ -19,16 +23,29 @@ normal force passes a threshold); Sec. V: the curling release (open the gripper 
 from __future__ import annotations
 
 import abc
+import contextlib
+import dataclasses
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
+import pinocchio as pin
+
 from robots.errors import SafetyError
+from robots.kinematics import Kinematics
+from robots.limits import (
+    check_contact_force,
+    check_joint_positions,
+    check_joint_velocities,
+    check_speed,
+    check_tcp_target,
+)
+from robots.model import load_ur5
+from robots.planning import JointTrajectory, plan_joint_move, plan_line, trapezoid_profile
 
 if TYPE_CHECKING:  # pragma: no cover
     from robots.limits import Limits
-    from robots.planning import JointTrajectory
 
 __all__ = [
     "ContactResult",
@@ -36,6 +53,7 @@ __all__ = [
     "ReleaseResult",
     "Robot",
     "SwipeLog",
+    "SwipePlan",
     "as_direction",
     "as_pose",
     "as_positive",
@@ -210,14 +228,42 @@ def reachable_or_raise(kin, T: np.ndarray, q_seed: np.ndarray, what: str,
 
 
 # --------------------------------------------------------------------------- the interface
+@dataclass(frozen=True)
+class SwipePlan:
+    """A swipe checked and planned before anything moves (`Robot.plan_swipe`): the start pose and
+    the approach pose `lift_m` above it (both reached by IK: `q_start`, `q_above`), the unit swipe
+    `direction`, `press` (the tool axis, pressing) and `normal` (-press), distance [m], speed
+    [m/s], acceleration [m/s^2] and the press force [N] (None: position only)."""
+
+    T_start: np.ndarray
+    T_above: np.ndarray
+    q_above: np.ndarray
+    q_start: np.ndarray
+    direction: np.ndarray
+    press: np.ndarray
+    normal: np.ndarray
+    distance_m: float
+    speed_mps: float
+    accel_mps2: float
+    force_n: float | None
+
+
 class Robot(abc.ABC):
-    """What policies call. Implementations: `robots.sim_ur5.SimUR5`, `robots.rtde_ur5.RtdeUR5`.
+    """What policies call. Implementations: `robots.sim_ur5.SimUR5`, `robots.rtde_ur5.RtdeUR5`
+    (and `robots.checking.CheckingRobot`, which records and moves nothing).
 
     Units: [m], [rad], [s], [N]; poses `T_base_tcp` (4x4). Speeds: joint moves in [rad/s] and
     [rad/s^2], Cartesian moves in [m/s] and [m/s^2].
+
+    A backend provides `kin` (`robots.kinematics.Kinematics`), `model`, `limits`, a `config`
+    with `contact_speed_max_mps`, `contact_accel_mps2`, `press_search_m` and `lift_m`, the state
+    getters, the gripper, `stop()` and the `_exec_*` methods; the public motion methods below
+    check and plan every command first (module docstring).
     """
 
     limits: "Limits"
+    #: sample time of the planned (and checked) trajectories [s]
+    plan_dt_s: float = 1.0 / 125.0
 
     # -- state
     @abc.abstractmethod
@@ -232,34 +278,188 @@ class Robot(abc.ABC):
     def tcp_wrench(self) -> np.ndarray:
         """Measured contact wrench (6,) [N, N m], base frame (see module doc)."""
 
-    # -- motion
-    @abc.abstractmethod
+    def _plan_start(self) -> np.ndarray:
+        """Where motions are planned from: the measured joints (a simulator: its last command)."""
+        return np.asarray(self.joints(), dtype=float)
+
+    # -- planning (every sample checked: IK reach, joint limits, workspace)
+    def plan_joint(self, q_start: np.ndarray, q_target: np.ndarray, speed_rps: float,
+                   accel_rps2: float) -> JointTrajectory:
+        """Synchronised trapezoid in joint space, its TCP path inside the workspace."""
+        traj = plan_joint_move(self.kin, q_start, q_target, speed_radps=speed_rps,
+                               accel_radps2=accel_rps2, dt_s=self.plan_dt_s, limits=self.limits)
+        for T in traj.T_tcp[:: max(1, len(traj) // 50)]:
+            check_tcp_target(T, self.limits)
+        return traj
+
+    def plan_linear(self, q_start: np.ndarray, T_target: np.ndarray, speed_mps: float,
+                    accel_mps2: float) -> JointTrajectory:
+        """Straight line to T_target; orientation slerped when it changes (plan_line holds it)."""
+        T0 = self.kin.fk(q_start)
+        dp = T_target[:3, 3] - T0[:3, 3]
+        dR = pin.log3(T0[:3, :3].T @ T_target[:3, :3])
+        angle = float(np.linalg.norm(dR))
+        if angle < 1e-4:
+            if np.linalg.norm(dp) < 1e-6:
+                return JointTrajectory(np.zeros(1), q_start[None].copy(), np.zeros((1, 6)), T0[None])
+            return plan_line(self.kin, q_start, T_target[:3, 3], speed_mps=speed_mps,
+                             accel_mps2=accel_mps2, dt_s=self.plan_dt_s, limits=self.limits)
+        # Rotation counts as the motion of a point 0.1 m from the TCP.
+        length = max(float(np.linalg.norm(dp)), 0.1 * angle)
+        prof = trapezoid_profile(length, speed_mps, accel_mps2, self.plan_dt_s)
+        frac = prof.s_m / length
+        q = np.empty((frac.size, 6))
+        T_path = np.repeat(T0[None], frac.size, axis=0)
+        q_prev = q_start
+        for k, f in enumerate(frac):
+            T_path[k, :3, 3] = T0[:3, 3] + f * dp
+            T_path[k, :3, :3] = T0[:3, :3] @ pin.exp3(f * dR)
+            check_tcp_target(T_path[k], self.limits)
+            q[k] = q_prev = reachable_or_raise(self.kin, T_path[k], q_prev, f"move_linear sample {k}")
+        qd = np.gradient(q, prof.t_s, axis=0) if frac.size > 1 else np.zeros_like(q)
+        qd[0] = qd[-1] = 0.0
+        check_joint_positions(q, self.limits)
+        check_joint_velocities(qd, self.limits)
+        return JointTrajectory(prof.t_s.copy(), q, qd, T_path, profile=prof)
+
+    def plan_swipe(self, T_start: object, direction: object, distance_m: float, speed_mps: float,
+                   accel_mps2: float, force_n: float | None = None) -> SwipePlan:
+        """Every check of a swipe before the first command: inputs, press force, the direction
+        across the tool axis, the start and approach poses (workspace, IK) and the swipe line at
+        the start and, pressed, at the deepest press depth (`config.press_search_m`) to its end."""
+        cfg = self.config
+        T_start = as_pose(T_start, "swipe T_start")
+        u_dir = as_direction(direction, "swipe direction")
+        dist = as_positive(distance_m, "swipe distance_m", 1.0, "m")
+        check_speed(speed_mps, accel_mps2, self.limits)
+        if force_n is not None:
+            force_n = as_positive(force_n, "swipe force_n", self.limits.force_max_n, "N")
+            check_contact_force(force_n, self.limits)
+        press = T_start[:3, 2].copy()  # the tool presses along its own z (pointing down)
+        normal = -press
+        if abs(float(u_dir @ press)) > 1e-3:
+            raise SafetyError(f"swipe direction {np.round(u_dir, 4).tolist()} must be perpendicular "
+                              f"to the tool axis {np.round(press, 4).tolist()} (it has a component "
+                              f"{float(u_dir @ press):.4f} along it)")
+        check_tcp_target(T_start, self.limits)
+        T_above = T_start.copy()
+        T_above[:3, 3] += normal * cfg.lift_m
+        check_tcp_target(T_above, self.limits)
+        q_above = reachable_or_raise(self.kin, T_above, self._plan_start(), "swipe approach pose")
+        q_start = reachable_or_raise(self.kin, T_start, q_above, "swipe T_start")
+        plan_line(self.kin, q_start, direction=u_dir, distance_m=dist, speed_mps=speed_mps,
+                  accel_mps2=accel_mps2, dt_s=self.plan_dt_s, limits=self.limits)
+        if force_n is not None:  # the deepest line the press may reach must be feasible too
+            T_deep = T_start.copy()
+            T_deep[:3, 3] += press * cfg.press_search_m
+            check_tcp_target(T_deep, self.limits)
+            q_deep = reachable_or_raise(self.kin, T_deep, q_start, "swipe press depth")
+            plan_line(self.kin, q_deep, direction=u_dir, distance_m=dist, speed_mps=speed_mps,
+                      accel_mps2=accel_mps2, dt_s=self.plan_dt_s, limits=self.limits)
+            T_end_deep = T_deep.copy()
+            T_end_deep[:3, 3] += u_dir * dist
+            check_tcp_target(T_end_deep, self.limits)
+        return SwipePlan(T_start, T_above, q_above, q_start, u_dir, press, normal, dist,
+                         float(speed_mps), float(accel_mps2), force_n)
+
+    def check_trajectory(self, traj: JointTrajectory, tol_rad: float = 2e-3) -> None:
+        """A given trajectory: joint positions and speeds, increasing time, the TCP path in the
+        workspace, and its first sample where the arm is (within `tol_rad` [rad])."""
+        q = check_joint_positions(traj.q, self.limits)
+        check_joint_velocities(traj.qd, self.limits)
+        if np.any(np.diff(traj.t_s) <= 0):
+            raise SafetyError("trajectory time stamps must be strictly increasing")
+        for qk in q[:: max(1, len(q) // 50)]:
+            check_tcp_target(self.kin.fk(qk), self.limits)
+        check_tcp_target(self.kin.fk(q[-1]), self.limits)
+        q_now = self.joints()
+        err = float(np.abs(np.asarray(traj.q[0]) - q_now).max())
+        if err > tol_rad:
+            raise SafetyError(f"trajectory starts {err:.4f} rad away from the arm's joints "
+                              f"{np.round(q_now, 4).tolist()} (tolerance {tol_rad} rad); "
+                              "move_joints(trajectory.q[0]) first")
+
+    # -- motion: checked and planned here, executed by the backend
     def move_joints(self, q: object, speed_rps: float = 1.0, accel_rps2: float = 2.0) -> None:
         """Joint-space move to q (6,) [rad] with a trapezoidal profile (speed [rad/s], accel [rad/s^2])."""
+        q_target = check_joint_positions(q, self.limits)
+        if q_target.shape != (6,):
+            raise SafetyError(f"move_joints: q must have shape (6,), got {q_target.shape}")
+        check_tcp_target(self.kin.fk(q_target), self.limits)
+        traj = self.plan_joint(self._plan_start(), q_target, speed_rps, accel_rps2)
+        self._exec_joints(q_target, traj, float(speed_rps), float(accel_rps2))
 
-    @abc.abstractmethod
     def move_linear(self, T_target: object, speed_mps: float = 0.1, accel_mps2: float = 0.5) -> None:
         """Straight-line TCP move to `T_target` (position along a line, orientation interpolated)."""
+        T_target = as_pose(T_target, "move_linear target")
+        check_tcp_target(T_target, self.limits)
+        check_speed(speed_mps, accel_mps2, self.limits)
+        q0 = self._plan_start()
+        reachable_or_raise(self.kin, T_target, q0, "move_linear target")
+        traj = self.plan_linear(q0, T_target, speed_mps, accel_mps2)
+        self._exec_linear(T_target, traj, float(speed_mps), float(accel_mps2))
 
-    @abc.abstractmethod
     def move_until_contact(self, direction: object, speed_mps: float, force_threshold_n: float,
                            max_distance_m: float) -> ContactResult:
         """Move the TCP along `direction` until the contact force against it passes the threshold."""
+        u = as_direction(direction, "move_until_contact direction")
+        vmax = min(self.limits.tcp_speed_max_mps, self.config.contact_speed_max_mps)
+        v = as_positive(speed_mps, "move_until_contact speed_mps", vmax, "m/s")
+        thr = as_positive(force_threshold_n, "move_until_contact force_threshold_n",
+                          self.limits.force_max_n, "N")
+        dmax = as_positive(max_distance_m, "move_until_contact max_distance_m", 0.5, "m")
+        accel = min(self.config.contact_accel_mps2, self.limits.tcp_accel_max_mps2)
+        traj = plan_line(self.kin, self._plan_start(), direction=u, distance_m=dmax, speed_mps=v,
+                         accel_mps2=accel, dt_s=self.plan_dt_s, limits=self.limits)
+        return self._exec_contact(traj, u, v, thr, dmax)
 
-    @abc.abstractmethod
     def swipe(self, T_start: object, direction: object, distance_m: float, speed_mps: float,
               accel_mps2: float, force_n: float | None = None) -> SwipeLog:
         """Go to `T_start`, (press until `force_n` [N] if given), swipe `distance_m` along
         `direction` with a trapezoidal profile holding the press, lift off; return the log."""
+        return self._exec_swipe(self.plan_swipe(T_start, direction, distance_m, speed_mps,
+                                                accel_mps2, force_n))
 
-    @abc.abstractmethod
-    def follow(self, trajectory: "JointTrajectory") -> None:
+    def follow(self, trajectory: JointTrajectory) -> None:
         """Execute a planned joint trajectory (starting where the arm is)."""
+        self.check_trajectory(trajectory)
+        self._exec_follow(trajectory)
 
-    @abc.abstractmethod
-    def timed_release(self, trajectory: "JointTrajectory", release_time_s: float | None = None,
+    def timed_release(self, trajectory: JointTrajectory, release_time_s: float | None = None,
                       release_index: int | None = None) -> ReleaseResult:
         """Execute `trajectory` and open the gripper at the given time [s] or sample index."""
+        k_rel = self._release_index(trajectory, release_time_s, release_index)
+        self.check_trajectory(trajectory)
+        t_rel = float(trajectory.t_s[k_rel] - trajectory.t_s[0])
+        return self._exec_release(trajectory, k_rel, t_rel)
+
+    # -- execution: what a backend implements (called with checked plans only)
+    @abc.abstractmethod
+    def _exec_joints(self, q_target: np.ndarray, traj: JointTrajectory, speed_rps: float,
+                     accel_rps2: float) -> None:
+        """Move to `q_target` along the checked `traj`."""
+
+    @abc.abstractmethod
+    def _exec_linear(self, T_target: np.ndarray, traj: JointTrajectory, speed_mps: float,
+                     accel_mps2: float) -> None:
+        """Move the TCP to `T_target` along the checked line `traj`."""
+
+    @abc.abstractmethod
+    def _exec_contact(self, traj: JointTrajectory, u: np.ndarray, speed_mps: float, threshold_n: float,
+                      max_distance_m: float) -> ContactResult:
+        """Approach along `u` (the checked line `traj`) until the force passes `threshold_n`."""
+
+    @abc.abstractmethod
+    def _exec_swipe(self, plan: SwipePlan) -> SwipeLog:
+        """Approach, press, swipe and lift as `plan` says."""
+
+    @abc.abstractmethod
+    def _exec_follow(self, trajectory: JointTrajectory) -> None:
+        """Track the checked `trajectory`."""
+
+    @abc.abstractmethod
+    def _exec_release(self, trajectory: JointTrajectory, k_release: int, t_release_s: float) -> ReleaseResult:
+        """Track the checked `trajectory` and open the gripper at sample `k_release` (`t_release_s` [s] in)."""
 
     # -- gripper
     @abc.abstractmethod
@@ -281,6 +481,28 @@ class Robot(abc.ABC):
     def __exit__(self, exc_type, exc, tb) -> bool:
         self.stop()
         return False  # never swallow the exception
+
+    # -- the tool frame
+    @contextlib.contextmanager
+    def using_tcp(self, offset_m):
+        """The TCP at `offset_m` [m] (flange frame) for the duration, then back: a shot is planned
+        and checked for the jaw centre, not for the absent tool's pad (`_set_tcp` tells a
+        controller)."""
+        old = (self.model, self.kin)
+        T = np.eye(4)
+        T[:3, 3] = offset_m
+        self.model = load_ur5(dataclasses.replace(old[0].config, tcp_offset=T))
+        self.kin = Kinematics(self.model)
+        self._set_tcp(T)
+        try:
+            yield self
+        finally:
+            self.model, self.kin = old
+            with contextlib.suppress(Exception):
+                self._set_tcp(old[0].config.tcp_offset)
+
+    def _set_tcp(self, T_flange_tcp: np.ndarray) -> None:
+        """Tell the controller the TCP (a real arm's setTcp); nothing to tell by default."""
 
     # -- shared helpers
     @staticmethod

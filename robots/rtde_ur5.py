@@ -40,35 +40,18 @@ from __future__ import annotations
 import contextlib
 import re
 import socket
+import time
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
 from robots.errors import RobotError, SafetyError
-from robots.interface import (
-    ContactResult,
-    Gripper,
-    ReleaseResult,
-    Robot,
-    SwipeLog,
-    as_direction,
-    as_pose,
-    as_positive,
-    reachable_or_raise,
-)
+from robots.interface import ContactResult, Gripper, ReleaseResult, Robot, SwipeLog, SwipePlan
 from robots.kinematics import Kinematics
-from robots.limits import (
-    Limits,
-    check_contact_force,
-    check_joint_positions,
-    check_joint_velocities,
-    check_speed,
-    check_tcp_target,
-    ur5_limits,
-)
+from robots.limits import Limits, ur5_limits
 from robots.model import T_BASELINK_URBASE, UR5Config, load_ur5
-from robots.planning import JointTrajectory, plan_joint_move, plan_line, trapezoid_profile
+from robots.planning import JointTrajectory, trapezoid_profile
 from robots.real.errors import RobotUnreachableError
 
 __all__ = ["ControllerLimits", "RTDE_PORT", "RtdeConfig", "RtdeUR5", "connect_rtde", "matrix_to_pose_vector",
@@ -246,13 +229,15 @@ class RtdeUR5(Robot):
     host: the robot's IP (used only when `control`/`receive` are not given). limits: safety
     limits (default `ur5_limits()`); ur5: the model configuration (its `tcp_offset` is sent with
     `setTcp`); control, receive: injected ur_rtde interfaces (or fakes); gripper: an object
-    with `open()`/`close()`.
+    with `open()`/`close()`; clock: the host clock each swipe row is stamped with
+    (`log.extra["t_host_s"]`, the one clock of robots/real/clock.py).
     """
 
     def __init__(self, host: str = "192.168.1.10", limits: Limits | None = None,
                  ur5: UR5Config | None = None, config: RtdeConfig | None = None,
-                 control=None, receive=None, gripper: Gripper | None = None):
+                 control=None, receive=None, gripper: Gripper | None = None, clock=time.monotonic):
         self.config = config or RtdeConfig()
+        self._clock = clock
         self.model = load_ur5(ur5)
         self.kin = Kinematics(self.model)
         self.limits = limits if limits is not None else ur5_limits(self.model)
@@ -289,6 +274,9 @@ class RtdeUR5(Robot):
             robot_mode=None if rm is None else int(rm),
             robot_mode_name=_ROBOT_MODES.get(int(rm), "UNKNOWN") if rm is not None else "unknown",
             protective_stop=None if ps is None else bool(ps), emergency_stop=None if es is None else bool(es))
+
+    def _set_tcp(self, T_flange_tcp: np.ndarray) -> None:
+        self.control.setTcp(matrix_to_pose_vector(T_flange_tcp))
 
     # ============================================================== frames
     @staticmethod
@@ -346,61 +334,16 @@ class RtdeUR5(Robot):
         if result is False:
             raise RobotError(f"ur_rtde {name} returned False (the controller refused the command)")
 
-    def _check_start(self, traj: JointTrajectory, tol_rad: float = 2e-3) -> None:
-        q_now = self.joints()
-        err = float(np.abs(np.asarray(traj.q[0]) - q_now).max())
-        if err > tol_rad:
-            raise SafetyError(f"trajectory starts {err:.4f} rad away from the arm's joints "
-                              f"{np.round(q_now, 4).tolist()} (tolerance {tol_rad} rad); "
-                              "move_joints(trajectory.q[0]) first")
-
-    def _check_trajectory(self, traj: JointTrajectory) -> None:
-        q = check_joint_positions(traj.q, self.limits)
-        check_joint_velocities(traj.qd, self.limits)
-        if np.any(np.diff(traj.t_s) <= 0):
-            raise SafetyError("trajectory time stamps must be strictly increasing")
-        for qk in q[:: max(1, len(q) // 50)]:
-            check_tcp_target(self.kin.fk(qk), self.limits)
-        check_tcp_target(self.kin.fk(q[-1]), self.limits)
-        self._check_start(traj)
-
-    # ============================================================== motion
-    def move_joints(self, q: object, speed_rps: float = 1.0, accel_rps2: float = 2.0) -> None:
-        q_target = check_joint_positions(q, self.limits)
-        if q_target.shape != (6,):
-            raise SafetyError(f"move_joints: q must have shape (6,), got {q_target.shape}")
-        traj = plan_joint_move(self.kin, self.joints(), q_target, speed_radps=speed_rps,
-                               accel_radps2=accel_rps2, limits=self.limits)
-        for T in traj.T_tcp[:: max(1, len(traj) // 50)]:
-            check_tcp_target(T, self.limits)
-        check_tcp_target(self.kin.fk(q_target), self.limits)
+    # ============================================================== execution (checked by Robot)
+    def _exec_joints(self, q_target, traj: JointTrajectory, speed_rps: float, accel_rps2: float) -> None:
         with self._guarded():
-            self._ok("moveJ", self.control.moveJ(list(map(float, q_target)), float(speed_rps),
-                                                 float(accel_rps2)))
+            self._ok("moveJ", self.control.moveJ(list(map(float, q_target)), speed_rps, accel_rps2))
 
-    def _check_linear(self, q_start: np.ndarray, T_target: np.ndarray, speed_mps: float,
-                      accel_mps2: float) -> np.ndarray:
-        """Checks of a moveL: workspace, speed, reach at the target and, when the orientation is
-        held, along the whole line (plan_line). Returns the target's IK configuration."""
-        check_tcp_target(T_target, self.limits)
-        check_speed(speed_mps, accel_mps2, self.limits)
-        q_target = reachable_or_raise(self.kin, T_target, q_start, "move_linear target")
-        T0 = self.kin.fk(q_start)
-        same_rotation = np.linalg.norm(pin.log3(T0[:3, :3].T @ T_target[:3, :3])) < 1e-4
-        if same_rotation and np.linalg.norm(T_target[:3, 3] - T0[:3, 3]) > 1e-6:
-            plan_line(self.kin, q_start, T_target[:3, 3], speed_mps=speed_mps,
-                      accel_mps2=accel_mps2, limits=self.limits)
-        return q_target
-
-    def move_linear(self, T_target: object, speed_mps: float = 0.1, accel_mps2: float = 0.5) -> None:
-        T_target = as_pose(T_target, "move_linear target")
-        self._check_linear(self.joints(), T_target, speed_mps, accel_mps2)
+    def _exec_linear(self, T_target, traj: JointTrajectory, speed_mps: float, accel_mps2: float) -> None:
         with self._guarded():
-            self._ok("moveL", self.control.moveL(self._to_ur(T_target), float(speed_mps),
-                                                 float(accel_mps2)))
+            self._ok("moveL", self.control.moveL(self._to_ur(T_target), speed_mps, accel_mps2))
 
-    def follow(self, trajectory: JointTrajectory) -> None:
-        self._check_trajectory(trajectory)
+    def _exec_follow(self, trajectory: JointTrajectory) -> None:
         with self._guarded():
             self._servo(trajectory)
 
@@ -418,21 +361,10 @@ class RtdeUR5(Robot):
             self.control.waitPeriod(t_cycle)
         self.control.servoStop()
 
-    def move_until_contact(self, direction: object, speed_mps: float, force_threshold_n: float,
-                           max_distance_m: float) -> ContactResult:
-        u = as_direction(direction, "move_until_contact direction")
-        vmax = min(self.limits.tcp_speed_max_mps, self.config.contact_speed_max_mps)
-        v = as_positive(speed_mps, "move_until_contact speed_mps", vmax, "m/s")
-        thr = as_positive(force_threshold_n, "move_until_contact force_threshold_n",
-                          self.limits.force_max_n, "N")
-        dmax = as_positive(max_distance_m, "move_until_contact max_distance_m", 0.5, "m")
-        q0 = self.joints()
-        T0 = self.kin.fk(q0)
-        T_end = T0.copy()
-        T_end[:3, 3] += u * dmax
-        self._check_linear(q0, T_end, v, min(self.config.contact_accel_mps2, self.limits.tcp_accel_max_mps2))
+    def _exec_contact(self, traj: JointTrajectory, u: np.ndarray, speed_mps: float, threshold_n: float,
+                      max_distance_m: float) -> ContactResult:
         with self._guarded():
-            return self._until_contact(u, v, thr, dmax)
+            return self._until_contact(u, speed_mps, threshold_n, max_distance_m)
 
     def _until_contact(self, u: np.ndarray, v: float, thr: float, dmax: float) -> ContactResult:
         cfg = self.config
@@ -461,40 +393,16 @@ class RtdeUR5(Robot):
         T = self.tcp_pose()
         return ContactResult(contacted, force, T, float((T[:3, 3] - p0) @ u))
 
-    def swipe(self, T_start: object, direction: object, distance_m: float, speed_mps: float,
-              accel_mps2: float, force_n: float | None = None) -> SwipeLog:
+    def _exec_swipe(self, plan: SwipePlan) -> SwipeLog:
         cfg = self.config
-        T_start = as_pose(T_start, "swipe T_start")
-        u_dir = as_direction(direction, "swipe direction")
-        dist = as_positive(distance_m, "swipe distance_m", 1.0, "m")
-        check_speed(speed_mps, accel_mps2, self.limits)
-        if force_n is not None:
-            force_n = as_positive(force_n, "swipe force_n", self.limits.force_max_n, "N")
-            check_contact_force(force_n, self.limits)
-        press = T_start[:3, 2].copy()
-        normal = -press
-        if abs(float(u_dir @ press)) > 1e-3:
-            raise SafetyError(f"swipe direction {np.round(u_dir, 4).tolist()} must be perpendicular "
-                              f"to the tool axis {np.round(press, 4).tolist()}")
-        # --- everything checked before the first command
-        T_above = T_start.copy()
-        T_above[:3, 3] += normal * cfg.lift_m
-        check_tcp_target(T_start, self.limits)
-        check_tcp_target(T_above, self.limits)
-        q_above = reachable_or_raise(self.kin, T_above, self.joints(), "swipe approach pose")
-        q_start = reachable_or_raise(self.kin, T_start, q_above, "swipe T_start")
-        plan_line(self.kin, q_start, direction=u_dir, distance_m=dist, speed_mps=speed_mps,
-                  accel_mps2=accel_mps2, limits=self.limits)
-        if force_n is not None:
-            T_deep = T_start.copy()
-            T_deep[:3, 3] += press * cfg.press_search_m
-            check_tcp_target(T_deep, self.limits)
-            q_deep = reachable_or_raise(self.kin, T_deep, q_start, "swipe press depth")
-            plan_line(self.kin, q_deep, direction=u_dir, distance_m=dist, speed_mps=speed_mps,
-                      accel_mps2=accel_mps2, limits=self.limits)
+        T_start, u_dir, dist, press, normal = plan.T_start, plan.direction, plan.distance_m, plan.press, plan.normal
+        speed_mps, accel_mps2, force_n = plan.speed_mps, plan.accel_mps2, plan.force_n
+        # the controller's own lines to the approach pose and down to the start, checked too
+        self.plan_linear(self.joints(), plan.T_above, cfg.approach_speed_mps, cfg.approach_accel_mps2)
+        self.plan_linear(plan.q_above, T_start, cfg.approach_speed_mps / 2, cfg.approach_accel_mps2)
         profile = trapezoid_profile(dist, speed_mps, accel_mps2, self._dt)
         with self._guarded():
-            self._ok("moveL", self.control.moveL(self._to_ur(T_above), cfg.approach_speed_mps,
+            self._ok("moveL", self.control.moveL(self._to_ur(plan.T_above), cfg.approach_speed_mps,
                                                  cfg.approach_accel_mps2))
             self._ok("moveL", self.control.moveL(self._to_ur(T_start), cfg.approach_speed_mps / 2,
                                                  cfg.approach_accel_mps2))
@@ -509,10 +417,11 @@ class RtdeUR5(Robot):
                         self._to_ur(T_task), [0, 0, 1, 0, 0, 0], [0.0, 0.0, float(force_n), 0.0, 0.0, 0.0],
                         2, list(cfg.force_mode_limits)))
                     self._force_mode = True
-            rows = []
+            rows, t_host = [], []
             for k, v in enumerate(profile.v_mps):
                 t_cycle = self.control.initPeriod()
                 xd = [*map(float, self._vec_to_ur(u_dir * v)), 0.0, 0.0, 0.0]
+                t_host.append(self._clock())           # the host time of the row (robots/real/clock.py)
                 self.control.speedL(xd, float(accel_mps2), self._dt)
                 rows.append((profile.t_s[k], self.tcp_pose(), self.tcp_velocity(), self.tcp_wrench()))
                 self.control.waitPeriod(t_cycle)
@@ -535,7 +444,8 @@ class RtdeUR5(Robot):
             contact=(wrench[:, :3] @ normal) > cfg.contact_onset_n, normal=normal,
             direction=u_dir, speed_mps=float(speed_mps), accel_mps2=float(accel_mps2),
             distance_m=dist, force_n=force_n, source="ur_rtde",
-            extra={"contact_force_n": None if contact is None else contact.force_n})
+            extra={"contact_force_n": None if contact is None else contact.force_n,
+                   "t_host_s": np.asarray(t_host, float)})
 
     # ============================================================== gripper
     def _need_gripper(self) -> Gripper:
@@ -552,12 +462,8 @@ class RtdeUR5(Robot):
         cannot tell), which the grasp policy uses to detect a missed grasp."""
         return self._need_gripper().close()
 
-    def timed_release(self, trajectory: JointTrajectory, release_time_s: float | None = None,
-                      release_index: int | None = None) -> ReleaseResult:
-        k_rel = self._release_index(trajectory, release_time_s, release_index)
-        self._check_trajectory(trajectory)
+    def _exec_release(self, trajectory: JointTrajectory, k_rel: int, t_rel: float) -> ReleaseResult:
         gripper = self._need_gripper()
-        t_rel = float(trajectory.t_s[k_rel] - trajectory.t_s[0])
         state: dict = {}
 
         def on_sample(k, t):

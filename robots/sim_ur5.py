@@ -38,36 +38,11 @@ import pinocchio as pin
 import pybullet as p
 
 from robots.errors import RobotError, SafetyError
-from robots.interface import (
-    ContactResult,
-    ReleaseResult,
-    Robot,
-    SwipeLog,
-    as_direction,
-    as_pose,
-    as_positive,
-    reachable_or_raise,
-)
+from robots.interface import ContactResult, ReleaseResult, Robot, SwipeLog, SwipePlan, reachable_or_raise
 from robots.kinematics import Kinematics
-from robots.limits import (
-    Limits,
-    check_contact_force,
-    check_joint_positions,
-    check_joint_velocities,
-    check_speed,
-    check_tcp_target,
-    ur5_limits,
-)
+from robots.limits import Limits, check_joint_positions, ur5_limits
 from robots.model import ARM_JOINT_NAMES, FLANGE_FRAME, TOOL_FRAME, UR5Config, load_ur5
-from robots.planning import (
-    SWIPE_ACCEL_MPS2,
-    SWIPE_DISTANCE_M,
-    SWIPE_SPEED_MPS,
-    JointTrajectory,
-    plan_joint_move,
-    plan_line,
-    trapezoid_profile,
-)
+from robots.planning import SWIPE_ACCEL_MPS2, SWIPE_DISTANCE_M, SWIPE_SPEED_MPS, JointTrajectory, plan_line
 
 __all__ = [
     "DEFAULT_PRESS_N",
@@ -300,99 +275,33 @@ class SimUR5(Robot):
         self._update_finger_pads()
         return len(t)
 
-    def _check_start(self, traj: JointTrajectory, tol_rad: float = 2e-3) -> None:
-        q_now = self.joints()
-        err = float(np.abs(np.asarray(traj.q[0]) - q_now).max())
-        if err > tol_rad:
-            raise SafetyError(f"trajectory starts {err:.4f} rad away from the arm's joints "
-                              f"{np.round(q_now, 4).tolist()} (tolerance {tol_rad} rad); "
-                              "move_joints(trajectory.q[0]) first")
+    # ============================================================== planning hooks
+    @property
+    def plan_dt_s(self) -> float:
+        return self.config.plan_dt_s
 
-    def _check_trajectory(self, traj: JointTrajectory) -> None:
-        q = check_joint_positions(traj.q, self.limits)
-        check_joint_velocities(traj.qd, self.limits)
-        if np.any(np.diff(traj.t_s) <= 0):
-            raise SafetyError("trajectory time stamps must be strictly increasing")
-        step = max(1, len(q) // 50)
-        for qk in q[::step]:
-            check_tcp_target(self.kin.fk(qk), self.limits)
-        check_tcp_target(self.kin.fk(q[-1]), self.limits)
-        self._check_start(traj)
+    def _plan_start(self) -> np.ndarray:
+        return self._q_cmd
 
-    # ============================================================== planning helpers
-    def _ik(self, T: np.ndarray, q_seed: np.ndarray, what: str) -> np.ndarray:
-        return reachable_or_raise(self.kin, T, q_seed, what)
+    def using_tcp(self, offset_m):
+        """Refused: the simulated TCP is a link of the arm's URDF (`robots.model`), fixed when the
+        World is built (e.g. `WorldConfig(ur5=jaw_tcp_config())` for blocks)."""
+        raise RobotError("SimUR5's TCP is its URDF link: build the World with the TCP it needs "
+                         "(WorldConfig(ur5=jaw_tcp_config()) for the jaw centre)")
 
-    def _plan_linear(self, q_start: np.ndarray, T_target: np.ndarray, speed_mps: float,
-                     accel_mps2: float) -> JointTrajectory:
-        """Straight line to T_target; orientation slerped when it changes (plan_line holds it)."""
-        T0 = self.kin.fk(q_start)
-        dp = T_target[:3, 3] - T0[:3, 3]
-        dR = pin.log3(T0[:3, :3].T @ T_target[:3, :3])
-        angle = float(np.linalg.norm(dR))
-        if angle < 1e-4:
-            if np.linalg.norm(dp) < 1e-6:
-                return JointTrajectory(np.zeros(1), q_start[None].copy(), np.zeros((1, 6)), T0[None])
-            return plan_line(self.kin, q_start, T_target[:3, 3], speed_mps=speed_mps,
-                             accel_mps2=accel_mps2, dt_s=self.config.plan_dt_s, limits=self.limits)
-        # Rotation counts as the motion of a point 0.1 m from the TCP.
-        length = max(float(np.linalg.norm(dp)), 0.1 * angle)
-        prof = trapezoid_profile(length, speed_mps, accel_mps2, self.config.plan_dt_s)
-        frac = prof.s_m / length
-        q = np.empty((frac.size, 6))
-        T_path = np.repeat(T0[None], frac.size, axis=0)
-        q_prev = q_start
-        for k, f in enumerate(frac):
-            T_path[k, :3, 3] = T0[:3, 3] + f * dp
-            T_path[k, :3, :3] = T0[:3, :3] @ pin.exp3(f * dR)
-            check_tcp_target(T_path[k], self.limits)
-            q[k] = q_prev = self._ik(T_path[k], q_prev, f"move_linear sample {k}")
-        qd = np.gradient(q, prof.t_s, axis=0) if frac.size > 1 else np.zeros_like(q)
-        qd[0] = qd[-1] = 0.0
-        check_joint_positions(q, self.limits)
-        check_joint_velocities(qd, self.limits)
-        return JointTrajectory(prof.t_s.copy(), q, qd, T_path, profile=prof)
-
-    def _plan_joint(self, q_start, q_target, speed_rps, accel_rps2) -> JointTrajectory:
-        traj = plan_joint_move(self.kin, q_start, q_target, speed_radps=speed_rps,
-                               accel_radps2=accel_rps2, dt_s=self.config.plan_dt_s,
-                               limits=self.limits)
-        for T in traj.T_tcp[:: max(1, len(traj) // 50)]:
-            check_tcp_target(T, self.limits)
-        return traj
-
-    # ============================================================== Robot: motion
-    def move_joints(self, q: object, speed_rps: float = 1.0, accel_rps2: float = 2.0) -> None:
-        q_target = check_joint_positions(q, self.limits)
-        if q_target.shape != (6,):
-            raise SafetyError(f"move_joints: q must have shape (6,), got {q_target.shape}")
-        check_tcp_target(self.kin.fk(q_target), self.limits)
-        traj = self._plan_joint(self._q_cmd, q_target, speed_rps, accel_rps2)
+    # ============================================================== Robot: execution
+    def _exec_joints(self, q_target, traj: JointTrajectory, speed_rps: float, accel_rps2: float) -> None:
         self._run(traj)
 
-    def move_linear(self, T_target: object, speed_mps: float = 0.1, accel_mps2: float = 0.5) -> None:
-        T_target = as_pose(T_target, "move_linear target")
-        check_tcp_target(T_target, self.limits)
-        check_speed(speed_mps, accel_mps2, self.limits)
-        self._ik(T_target, self._q_cmd, "move_linear target")
-        self._run(self._plan_linear(self._q_cmd, T_target, speed_mps, accel_mps2))
+    def _exec_linear(self, T_target, traj: JointTrajectory, speed_mps: float, accel_mps2: float) -> None:
+        self._run(traj)
 
-    def follow(self, trajectory: JointTrajectory) -> None:
-        self._check_trajectory(trajectory)
+    def _exec_follow(self, trajectory: JointTrajectory) -> None:
         self._run(trajectory)
 
-    def move_until_contact(self, direction: object, speed_mps: float, force_threshold_n: float,
-                           max_distance_m: float) -> ContactResult:
-        u = as_direction(direction, "move_until_contact direction")
-        vmax = min(self.limits.tcp_speed_max_mps, self.config.contact_speed_max_mps)
-        v = as_positive(speed_mps, "move_until_contact speed_mps", vmax, "m/s")
-        thr = as_positive(force_threshold_n, "move_until_contact force_threshold_n",
-                          self.limits.force_max_n, "N")
-        dmax = as_positive(max_distance_m, "move_until_contact max_distance_m", 0.5, "m")
-        accel = min(self.config.contact_accel_mps2, self.limits.tcp_accel_max_mps2)
-        traj = plan_line(self.kin, self._q_cmd, direction=u, distance_m=dmax, speed_mps=v,
-                         accel_mps2=accel, dt_s=self.config.plan_dt_s, limits=self.limits)
-        return self._until_contact(traj, u, thr, dmax)
+    def _exec_contact(self, traj: JointTrajectory, u: np.ndarray, speed_mps: float, threshold_n: float,
+                      max_distance_m: float) -> ContactResult:
+        return self._until_contact(traj, u, threshold_n, max_distance_m)
 
     def _touching_now(self) -> bool:
         return any(pt[9] > 0 for pt in self._contacts())
@@ -493,45 +402,18 @@ class SimUR5(Robot):
         """See `Robot.swipe`. Called with no arguments it runs the paper's swipe (Appendix A:
         0.3 m at 0.25 m/s, 1.2 m/s^2) along +x over the patch from `default_swipe_start()`,
         pressed at `DEFAULT_PRESS_N` (when T_start is None and force_n is None)."""
-        cfg = self.config
         if T_start is None:
             T_start = self.default_swipe_start()
             force_n = DEFAULT_PRESS_N if force_n is None else force_n
-        T_start = as_pose(T_start, "swipe T_start")
-        u_dir = as_direction(direction, "swipe direction")
-        dist = as_positive(distance_m, "swipe distance_m", 1.0, "m")
-        check_speed(speed_mps, accel_mps2, self.limits)
-        if force_n is not None:
-            force_n = as_positive(force_n, "swipe force_n", self.limits.force_max_n, "N")
-            check_contact_force(force_n, self.limits)
-        press = T_start[:3, 2].copy()  # the tool presses along its own z (pointing down)
-        normal = -press
-        if abs(float(u_dir @ press)) > 1e-3:
-            raise SafetyError(f"swipe direction {np.round(u_dir, 4).tolist()} must be perpendicular "
-                              f"to the tool axis {np.round(press, 4).tolist()} (it has a component "
-                              f"{float(u_dir @ press):.4f} along it)")
-        # --- everything checked and planned before the arm moves
-        check_tcp_target(T_start, self.limits)
-        T_above = T_start.copy()
-        T_above[:3, 3] += normal * cfg.lift_m
-        check_tcp_target(T_above, self.limits)
-        q_above = self._ik(T_above, self._q_cmd, "swipe approach pose")
-        q_start = self._ik(T_start, q_above, "swipe T_start")
-        plan_line(self.kin, q_start, direction=u_dir, distance_m=dist, speed_mps=speed_mps,
-                  accel_mps2=accel_mps2, dt_s=cfg.plan_dt_s, limits=self.limits)
-        if force_n is not None:  # the deepest line the press may reach must be feasible too
-            T_deep = T_start.copy()
-            T_deep[:3, 3] += press * cfg.press_search_m
-            check_tcp_target(T_deep, self.limits)
-            q_deep = self._ik(T_deep, q_start, "swipe press depth")
-            plan_line(self.kin, q_deep, direction=u_dir, distance_m=dist, speed_mps=speed_mps,
-                      accel_mps2=accel_mps2, dt_s=cfg.plan_dt_s, limits=self.limits)
-            T_end_deep = T_deep.copy()
-            T_end_deep[:3, 3] += u_dir * dist
-            check_tcp_target(T_end_deep, self.limits)
+        return super().swipe(T_start, direction, distance_m, speed_mps, accel_mps2, force_n)
+
+    def _exec_swipe(self, plan: SwipePlan) -> SwipeLog:
+        cfg = self.config
+        T_start, u_dir, dist, press, normal = plan.T_start, plan.direction, plan.distance_m, plan.press, plan.normal
+        speed_mps, accel_mps2, force_n = plan.speed_mps, plan.accel_mps2, plan.force_n
         # --- approach from above
-        self._run(self._plan_joint(self._q_cmd, q_above, 1.0, 2.0))
-        self._run(self._plan_linear(self._q_cmd, T_start, 0.05, 0.5))
+        self._run(self.plan_joint(self._q_cmd, plan.q_above, 1.0, 2.0))
+        self._run(self.plan_linear(self._q_cmd, T_start, 0.05, 0.5))
         stiffness = float("nan")
         contact = None
         if force_n is not None:
@@ -558,7 +440,7 @@ class SimUR5(Robot):
         T_lift = T_end.copy()
         T_lift[:3, 3] += normal * cfg.lift_m
         T_lift[:3, :3] = T_start[:3, :3]
-        self._run(self._plan_linear(self._q_cmd, T_lift, 0.05, 0.5))
+        self._run(self.plan_linear(self._q_cmd, T_lift, 0.05, 0.5))
         n = len(rec.t)
         return SwipeLog(
             t_s=np.asarray(rec.t), T_tcp=np.asarray(rec.T).reshape(n, 4, 4),
@@ -723,7 +605,7 @@ class SimUR5(Robot):
         T = self.tool_grasp_pose()
         T_above = T.copy()
         T_above[:3, 3, ] += np.array([0.0, 0.0, clearance_m])
-        self.move_joints(self._ik(T_above, self._q_cmd, "tool approach"))
+        self.move_joints(reachable_or_raise(self.kin, T_above, self._q_cmd, "tool approach"))
         self.move_linear(T, speed_mps, 0.5)
         held = self.gripper_close()
         if held != self.world.tool_id:
@@ -733,11 +615,7 @@ class SimUR5(Robot):
         return held
 
     # ============================================================== Robot: release
-    def timed_release(self, trajectory: JointTrajectory, release_time_s: float | None = None,
-                      release_index: int | None = None) -> ReleaseResult:
-        k_rel = self._release_index(trajectory, release_time_s, release_index)
-        self._check_trajectory(trajectory)
-        t_rel = float(trajectory.t_s[k_rel] - trajectory.t_s[0])
+    def _exec_release(self, trajectory: JointTrajectory, k_rel: int, t_rel: float) -> ReleaseResult:
         dt = self.world.config.time_step_s
         state: dict = {}
 

@@ -33,8 +33,8 @@ __all__ = ["SavingCell", "confirm", "connect_and_check", "run_real"]
 
 
 def _connect_ur5(host: str, ur5, speed_fraction: float = 1.0):
-    from robots.real.cell import CellUR5
-    return CellUR5(host=host, ur5=ur5, speed_fraction=speed_fraction)
+    from robots.real.cell import _rtde_factory
+    return _rtde_factory(host, ur5, speed_fraction)
 
 
 def confirm(question: str, args: argparse.Namespace, stdin=None, stdout=None) -> None:
@@ -181,6 +181,7 @@ def connect_and_check(args, cfg, make_robot=None, shot_speed_mps: float | None =
     from reasoning.errors import CurlbotError
     from robots.model import UR5Config
     from robots.real.cell import plan_cell_motions
+    from robots.speed_cap import speed_capped
 
     T = np.eye(4)
     T[:3, 3] = cfg.tcp_offset_m
@@ -193,8 +194,7 @@ def connect_and_check(args, cfg, make_robot=None, shot_speed_mps: float | None =
     except (TypeError, ValueError):
         n_args = 3
     robot = make(cfg.host, UR5Config(tcp_offset=T), f) if n_args >= 3 else make(cfg.host, UR5Config(tcp_offset=T))
-    if cfg.reduced_speed and hasattr(robot, "speed_fraction"):
-        robot.speed_fraction = f
+    robot = speed_capped(robot, f)
     q, T_tcp = np.asarray(robot.joints()), robot.tcp_pose()
     print(f"connected to {cfg.host}: joints [rad] {np.round(q, 4).tolist()}, TCP at "
           f"{np.round(T_tcp[:3, 3], 4).tolist()} m (base_link frame)")

@@ -9,14 +9,14 @@ describes the cell: where things are (`[robot]`, `[tool]`, `[swipe]`, `[patch]`,
 key in the wrong section is refused with the valid ones listed.
 
 `RealCell.connect(config)` opens, in this order and without moving anything but the gripper's
-activation: the arm (`CellUR5`, an `RtdeUR5` that stamps its swipes on the host clock and caps
-every speed in reduced-speed mode), the gripper the cell file names (Robotiq URCap socket or a
+activation: the arm (`RtdeUR5`, whose swipes carry their host times; in reduced-speed mode
+behind `robots.speed_cap.SpeedCapped`, which caps every speed), the gripper the cell file names (Robotiq URCap socket or a
 UR digital output), the XELA server's client, the microphone and the two OpenCV cameras. All
 their samples live on one clock, the host's `time.monotonic()` (robots/real/clock.py).
 
 - `capture(modalities, seed)`: a `StreamCapture` started before a swipe (XELA recording,
   microphone stream) and stopped after it; `streams(log)` crops every stream to the swipe's
-  host-time window (`log.extra["t_host_s"]`, stamped by `CellUR5.swipe`) and returns
+  host-time window (`log.extra["t_host_s"]`, stamped by `RtdeUR5.swipe`) and returns
   "friction" / "normal" [N] (XELA taxels through the cell file's gains) and "sound" (Pa or FS).
   "accel": no accelerometer driver exists; it is absent and `meta["absent"]` says so.
 - `shoot(plan, seed=...)`: checks the controller (speed slider, safety mode) and the release
@@ -59,8 +59,9 @@ from robots.errors import IKError, RobotError, SafetyError
 from robots.interface import reachable_or_raise
 from robots.real.config import DEVICE_SECTIONS, DevicesConfig
 from robots.rtde_ur5 import RtdeUR5
+from robots.speed_cap import speed_capped
 
-__all__ = ["CELL_SECTIONS", "CellUR5", "calibrate_latency_into", "DEFAULT_REAL_CELL", "PlannedMotion", "RealCapture", "RealCell",
+__all__ = ["CELL_SECTIONS", "calibrate_latency_into", "DEFAULT_REAL_CELL", "PlannedMotion", "RealCapture", "RealCell",
            "RealCellConfig", "VIEW_CLEAR_Q", "load_real_cell", "plan_cell_motions", "store_release_latency"]
 
 DEFAULT_REAL_CELL = Path(__file__).resolve().parents[2] / "policies" / "configs" / "real_ur5.toml"
@@ -447,111 +448,6 @@ def plan_cell_motions(robot, cfg: RealCellConfig, shot_speed_mps: float | None,
     return plan
 
 
-# ============================================================================ the arm
-class _StampingControl:
-    """ur_rtde's control interface, passed through; the host time of every speedL is kept (the
-    swipe logs one row right after each, so the last len(log) stamps are the log's host times)."""
-
-    def __init__(self, control, clock=time.monotonic):
-        self._control, self._clock = control, clock
-        self.speedl_host_s: list[float] = []
-
-    def speedL(self, *args, **kw):
-        self.speedl_host_s.append(self._clock())
-        return self._control.speedL(*args, **kw)
-
-    def __getattr__(self, name):
-        return getattr(self._control, name)
-
-
-class CellUR5(RtdeUR5):
-    """`RtdeUR5` as a real cell runs it: swipes carry their host times (`log.extra["t_host_s"]`,
-    the one clock of robots/real/clock.py) and, with `speed_fraction` < 1 (reduced-speed mode),
-    every speed and acceleration is capped to that fraction, trajectories are stretched in time
-    and `timed_release` (a shot) is refused."""
-
-    def __init__(self, *args, speed_fraction: float = 1.0, clock=time.monotonic, **kw):
-        super().__init__(*args, **kw)
-        self._base_config = self.config
-        self.speed_fraction = speed_fraction
-        self.control = _StampingControl(self.control, clock)
-
-    @property
-    def speed_fraction(self) -> float:
-        return self._speed_fraction
-
-    @speed_fraction.setter
-    def speed_fraction(self, value: float) -> None:
-        """Set the cap (1.0: none); the controller-side approach speeds of `RtdeConfig` follow."""
-        f = float(value)
-        if not 0 < f <= 1:
-            raise ConfigError(f"speed fraction {value!r}; expected 0 < f <= 1")
-        self._speed_fraction = f
-        c = self._base_config
-        self.config = c if f == 1.0 else dataclasses.replace(
-            c, contact_speed_max_mps=c.contact_speed_max_mps * f, press_approach_mps=c.press_approach_mps * f,
-            approach_speed_mps=c.approach_speed_mps * f, approach_accel_mps2=c.approach_accel_mps2 * f,
-            contact_accel_mps2=c.contact_accel_mps2 * f)
-
-    @contextlib.contextmanager
-    def using_tcp(self, offset_m):
-        """The TCP at `offset_m` (flange frame) for the block, on the controller too (setTcp), then
-        back: a shot is planned and checked for the jaw centre, not for the absent tool's pad."""
-        from robots.kinematics import Kinematics
-        from robots.model import load_ur5
-        from robots.rtde_ur5 import matrix_to_pose_vector
-
-        old = (self.model, self.kin)
-        T = np.eye(4)
-        T[:3, 3] = offset_m
-        self.model = load_ur5(dataclasses.replace(old[0].config, tcp_offset=T))
-        self.kin = Kinematics(self.model)
-        self.control.setTcp(matrix_to_pose_vector(T))
-        try:
-            yield self
-        finally:
-            self.model, self.kin = old
-            with contextlib.suppress(Exception):
-                self.control.setTcp(matrix_to_pose_vector(old[0].config.tcp_offset))
-
-    @property
-    def reduced(self) -> bool:
-        return self.speed_fraction < 1.0
-
-    def move_joints(self, q, speed_rps: float = 1.0, accel_rps2: float = 2.0) -> None:
-        f = self.speed_fraction
-        super().move_joints(q, speed_rps * f, accel_rps2 * f)
-
-    def move_linear(self, T_target, speed_mps: float = 0.1, accel_mps2: float = 0.5) -> None:
-        f = self.speed_fraction
-        super().move_linear(T_target, speed_mps * f, accel_mps2 * f)
-
-    def move_until_contact(self, direction, speed_mps, force_threshold_n, max_distance_m):
-        return super().move_until_contact(direction, speed_mps * self.speed_fraction, force_threshold_n,
-                                          max_distance_m)
-
-    def swipe(self, T_start, direction, distance_m, speed_mps, accel_mps2, force_n=None):
-        f = self.speed_fraction
-        self.control.speedl_host_s = []
-        log = super().swipe(T_start, direction, distance_m, speed_mps * f, accel_mps2 * f, force_n)
-        stamps = self.control.speedl_host_s[-len(log):] if len(log) else []
-        log.extra["t_host_s"] = np.asarray(stamps, float)
-        log.extra["speed_fraction"] = f
-        return log
-
-    def follow(self, trajectory) -> None:
-        if self.reduced:
-            f, t0 = self.speed_fraction, trajectory.t_s[0]
-            trajectory = dataclasses.replace(trajectory, t_s=t0 + (trajectory.t_s - t0) / f, qd=trajectory.qd * f)
-        super().follow(trajectory)
-
-    def timed_release(self, trajectory, release_time_s=None, release_index=None):
-        if self.reduced:
-            raise SafetyError(f"reduced-speed mode ({100 * self.speed_fraction:.0f} %): a shot (timed "
-                              "release) is refused; nothing moved. Leave reduced-speed mode to shoot")
-        return super().timed_release(trajectory, release_time_s, release_index)
-
-
 # ============================================================================ streams
 class RealCapture:
     """The tool's streams of one pass (`robots.cell.StreamCapture`): entering starts the XELA
@@ -756,8 +652,7 @@ class RealCell:
                 T = np.eye(4)
                 T[:3, 3] = cfg.tcp_offset_m
                 robot = (make_robot or _rtde_factory)(cfg.host, UR5Config(tcp_offset=T), f)
-            elif cfg.reduced_speed and getattr(robot, "speed_fraction", 1.0) != f:
-                robot.speed_fraction = f
+            robot = speed_capped(robot, f)
             if gripper is None and "gripper" in want:
                 gripper = make_gripper(cfg.devices.gripper, receive=getattr(robot, "receive", None))
                 opened.append(gripper)
@@ -905,10 +800,12 @@ class RealCell:
                            "integrated (robots/real has none); run --sensor force in simulation (--robot sim)")
 
     # ------------------------------------------------------------------ the shot
+    @contextlib.contextmanager
     def _jaw_tcp(self):
-        """The arm with its TCP at the jaw centre for the duration (CellUR5.using_tcp)."""
+        """The arm with its TCP at the jaw centre for the duration (`RtdeUR5.using_tcp`)."""
         use = getattr(self.robot, "using_tcp", None)
-        return use(self.config.jaw_tcp_offset_m) if use is not None else contextlib.nullcontext(self.robot)
+        with (use(self.config.jaw_tcp_offset_m) if use is not None else contextlib.nullcontext()):
+            yield self.robot
 
     def plan_shot(self, plan) -> dict:
         """Every motion of a shot, checked before anything moves (call with the jaw TCP set:
@@ -991,10 +888,14 @@ class RealCell:
             x_rel = float(np.asarray(rel.T_tcp, float)[0, 3] + dx)
             v_rel = float(np.asarray(rel.tcp_velocity_mps, float)[0] + dv)
             clear_view(robot)
-        frame = self.lane_camera()
         colors = {"a": c.colors["a"]} if getattr(plan, "shot", "") == "slide" else dict(c.colors)
-        return ShotLog(release_x_m=x_rel, release_v_mps=v_rel, release_from="measured TCP (at the open command, + the planned advance over the gripper latency)",
-                       lane_image=frame.image, lane_view=view, colors=colors)
+        return self._shot_log(plan, ShotLog(
+            release_x_m=x_rel, release_v_mps=v_rel, lane_view=view, colors=colors, lane_image=np.zeros((0, 0, 3)),
+            release_from="measured TCP (at the open command, + the planned advance over the gripper latency)"))
+
+    def _shot_log(self, plan, log: ShotLog) -> ShotLog:
+        """The shot's log with the lane camera's image once the blocks rest (the arm out of view)."""
+        return dataclasses.replace(log, lane_image=self.lane_camera().image)
 
     # ------------------------------------------------------------------ the rest
     def truth(self) -> dict:
@@ -1037,4 +938,5 @@ class RealCell:
 
 
 def _rtde_factory(host, ur5, speed_fraction):
-    return CellUR5(host=host, ur5=ur5, speed_fraction=speed_fraction)
+    """The cell's arm: `RtdeUR5`, in reduced-speed mode behind `robots.speed_cap.SpeedCapped`."""
+    return speed_capped(RtdeUR5(host=host, ur5=ur5), speed_fraction)

@@ -25,7 +25,9 @@ import numpy as np
 
 from robots.kinematics import Kinematics
 from robots.model import load_ur5
-from robots.real.cell import CellUR5, RealCell, load_real_cell
+from robots.real.cell import RealCell, load_real_cell
+from robots.rtde_ur5 import RtdeUR5
+from robots.speed_cap import speed_capped
 
 from fake_portaudio import FakeSoundDevice
 from fake_robotiq import FakeRobotiqServer, FakeRobotiqState
@@ -185,8 +187,8 @@ class FakeCell:
         arm = FakeUR(Kinematics(model), model.q_home, surface_z_m=cfg.surface_z_m,
                      fail_on=dict(fail_on or self.fail_on), speed_slider=self.speed_slider)
         self.arms.append(arm)
-        return CellUR5(host=host, ur5=ur5, control=RealtimeControl(arm, self.interrupt_on), receive=FakeReceive(arm),
-                       speed_fraction=speed_fraction)
+        return speed_capped(RtdeUR5(host=host, ur5=ur5, control=RealtimeControl(arm, self.interrupt_on),
+                                    receive=FakeReceive(arm)), speed_fraction)
 
     def connect(self, **kw) -> RealCell:
         kw.setdefault("make_robot", self.make_robot)
