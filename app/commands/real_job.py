@@ -4,9 +4,11 @@ The same stages as in simulation (`policies.pipeline.run_pipeline` on a `robots.
 RealCell`, the simulator's lane model as the planner's rollouts), after three steps that move
 nothing:
 
-1. connect the arm (ur_rtde), read its state and the controller's limits;
-2. check and print every motion of the job (`robots.real.cell.plan_cell_motions`, with the
-   release speed the class prior would ask for); `--dry-run` stops here;
+1. connect the arm (ur_rtde), read its state and the controller's limits; refuse what the job
+   would refuse after moving (`preflight`: the classifier's signal model, the friction map, the
+   release latency, the speed slider);
+2. run the job itself on the checking robot (`app.dry_run`: the same policies, every command
+   checked and recorded, nothing moved) and print what it recorded; `--dry-run` stops here;
 3. ask for confirmation on stdin (`--yes` for scripted runs); anything but "yes" refuses.
 
 Then the devices are opened (`RealCell.connect`: gripper, XELA server, microphone, cameras) and
@@ -144,24 +146,6 @@ class _SavingCapture:
         return s
 
 
-def _prior_release(args, cfg):
-    """The release speed the shot would take on the class prior (before the surface is felt)."""
-    from reasoning.decision import choose_release, mixture_belief
-    from reasoning.properties import load_table
-    from reasoning.shots import ArmLimits, Sheet
-
-    table = load_table(args.materials)
-    sheet = Sheet(lane_start_m=cfg.lane_start_x_m, lane_end_m=cfg.lane_end_x_m, start_m=cfg.grasp_x_m,
-                  tee_m=cfg.tee_x_m, house_radius_m=cfg.house_radius_m, block_size_m=table.block.size_m)
-    limits = ArmLimits(accel_mps2=cfg.release_accel_mps2, cruise_m=cfg.release_cruise_m,
-                       max_speed_mps=cfg.max_release_speed_mps)
-    prior = mixture_belief({c: 1.0 for c in table.names}, table)
-    target = cfg.grasp_x_m + args.target_distance if args.shot == "slide" else None
-    decision = choose_release(args.shot, prior, alpha=table.block_alpha, m_a_kg=table.block.mass_kg,
-                              m_b_kg=table.block.mass_kg, limits=limits, sheet=sheet, target_m=target)
-    return decision.plan.v_r_mps
-
-
 def _load_cfg(args):
     from dataclasses import replace
 
@@ -175,19 +159,21 @@ def _load_cfg(args):
     return cfg
 
 
-def connect_and_check(args, cfg, make_robot=None, shot_speed_mps: float | None = None, swipes_only: bool = False):
-    """Connect the arm, print its state and the checked plan of every motion (`swipes_only`: a
-    recording session's); returns the robot. `CurlbotError` when a motion would be refused."""
-    from reasoning.errors import CurlbotError
+def connect_and_check(args, cfg, make_robot=None, job=None, before_check=None):
+    """Connect the arm, print its state and the controller's readings, then run the job on the
+    checking robot (`app.dry_run.dry_run`: `job(cell, mark)`, default `curlbot curl`'s pipeline)
+    and print every command it checked; returns the arm (capped in reduced-speed mode).
+    `before_check(robot)`: what the real run refuses first (`preflight`). `CurlbotError` when
+    the job would be refused; the arm is stopped then and nothing moved."""
+    import inspect
+
+    from app.dry_run import dry_run
     from robots.model import UR5Config
-    from robots.real.cell import plan_cell_motions
     from robots.speed_cap import speed_capped
 
     T = np.eye(4)
     T[:3, 3] = cfg.tcp_offset_m
     f = cfg.reduced_speed_fraction if cfg.reduced_speed else 1.0
-    import inspect
-
     make = make_robot or _connect_ur5
     try:
         n_args = len(inspect.signature(make).parameters)
@@ -195,39 +181,24 @@ def connect_and_check(args, cfg, make_robot=None, shot_speed_mps: float | None =
         n_args = 3
     robot = make(cfg.host, UR5Config(tcp_offset=T), f) if n_args >= 3 else make(cfg.host, UR5Config(tcp_offset=T))
     robot = speed_capped(robot, f)
-    q, T_tcp = np.asarray(robot.joints()), robot.tcp_pose()
-    print(f"connected to {cfg.host}: joints [rad] {np.round(q, 4).tolist()}, TCP at "
-          f"{np.round(T_tcp[:3, 3], 4).tolist()} m (base_link frame)")
-    ctl = getattr(robot, "controller_limits", None)
-    if ctl is not None:
-        lim = ctl()
-        slider = "unknown" if lim.speed_slider is None else f"{100 * lim.speed_slider:.0f} %"
-        print(f"controller: speed slider {slider}, safety mode {lim.safety_mode_name}, robot mode "
-              f"{lim.robot_mode_name}" + (f"; a fast shot would be refused: {'; '.join(lim.problems())}"
-                                          if lim.problems() and not cfg.reduced_speed else ""))
-    if cfg.reduced_speed:
-        print(f"reduced-speed mode: every motion at {100 * f:.0f} % of its speed, shots refused (set-up)")
-    v = None
-    if not swipes_only:
-        v = shot_speed_mps if shot_speed_mps is not None else _prior_release(args, cfg)
-        print(f"shot {args.shot} on the class prior: release at {v:.3f} m/s "
-              "(the real job re-plans after classifying the surface)")
-    motions = plan_cell_motions(robot, cfg, v, swipes_only=swipes_only)
-    for k, m in enumerate(motions, 1):
-        peak = "" if m.joint_speed_peak_radps is None else f", joint speed peak {m.joint_speed_peak_radps:.2f} rad/s"
-        verdict = "ok" if m.ok else f"REFUSED: {m.problem}"
-        print(f"{k:2d}. {m.step} [{m.kind}, {m.tcp} TCP] -> {list(m.target_m)} m at {m.speed:.3f} "
-              f"({m.accel:.2f}){peak}: {verdict}")
-    bad = [m for m in motions if not m.ok and not (cfg.reduced_speed and m.step.startswith("shot"))]
-    if bad:
-        with contextlib.suppress(Exception):
-            robot.stop()
-        raise CurlbotError(f"dry run: motion '{bad[0].step}' would be refused ({bad[0].problem}); "
-                           f"fix the cell file {cfg.path}")
-    print(f"dry run: all {len(motions)} motions pass their checks; nothing was moved"
-          if not cfg.reduced_speed or swipes_only else
-          f"dry run: {len(motions) - 1} motions pass their checks, the shot is refused in reduced-speed mode; "
-          "nothing was moved")
+    with stopping_on_error(robot):
+        q, T_tcp = np.asarray(robot.joints()), robot.tcp_pose()
+        print(f"connected to {cfg.host}: joints [rad] {np.round(q, 4).tolist()}, TCP at "
+              f"{np.round(T_tcp[:3, 3], 4).tolist()} m (base_link frame)")
+        ctl = getattr(robot, "controller_limits", None)
+        if ctl is not None:
+            lim = ctl()
+            slider = "unknown" if lim.speed_slider is None else f"{100 * lim.speed_slider:.0f} %"
+            print(f"controller: speed slider {slider}, safety mode {lim.safety_mode_name}, robot mode "
+                  f"{lim.robot_mode_name}" + (f"; a fast shot would be refused: {'; '.join(lim.problems())}"
+                                              if lim.problems() and not cfg.reduced_speed else ""))
+        if cfg.reduced_speed:
+            print(f"reduced-speed mode: every motion at {100 * f:.0f} % of its speed, no shot (set-up)")
+        if before_check is not None:
+            before_check(robot)
+        print("the job on the checking robot (every command checked, nothing moved; the surface where the cell "
+              "file says, the tool on its stand, the class prior, the blocks stopping where planned):")
+        dry_run(args, cfg, robot, job)
     return robot
 
 
@@ -293,11 +264,18 @@ def run_real(args: argparse.Namespace, make_robot=None, *, cell_options: dict | 
     cfg = _load_cfg(args)
     if getattr(args, "material", None) is not None:
         raise CurlbotError("--material with --robot ur5: the real job always perceives the surface; drop --material")
-    robot = connect_and_check(args, cfg, make_robot)
+    checked: dict = {}
+
+    def before_check(robot):                  # what the real run refuses is refused before its dry run
+        if not args.dry_run:
+            checked["classifier"] = preflight(args, cfg, classifier, robot)
+
+    robot = connect_and_check(args, cfg, make_robot, before_check=before_check)
     if args.dry_run:
+        robot.stop()
         return 0
+    classifier = checked["classifier"]
     with stopping_on_error(robot):
-        classifier = preflight(args, cfg, classifier, robot)
         confirm(f"The arm at {cfg.host} will run the motions above (then re-planned from what it perceives).",
                 args, stdin=stdin)
     out = Path("out") / f"curl_ur5_{time.strftime('%Y%m%d_%H%M%S', time.gmtime())}.h5"

@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from pathlib import Path
 
 
 __all__ = ["register"]
@@ -61,13 +62,39 @@ def parse_label(text: str) -> tuple[str, str | None]:
     return name.strip(), (category.strip() or None)
 
 
+def _session(cell, args, cfg, rec_cfg, label: tuple, out, recs: list, mark=lambda stage: None, calibration=None,
+             progress: bool = True):
+    """The recording session on `cell` (real, or the dry run's): calibration, grasp the tool,
+    `args.swipes` labelled recordings appended to `out`, put the tool back. Returns the grasp."""
+    from policies.locate import ensure_calibration, grasp_in_cell, place_tool
+    from policies.record import record_session, record_swipe
+
+    name, category = label
+    mark("calibration")
+    ensure_calibration(cell, path=calibration)
+    mark("locate+grasp")
+    grasp = grasp_in_cell(cell)
+    site = cell.swipe_site()
+
+    def one(surface, i, seed):
+        rec = record_swipe(cell, site, seed, rec_cfg, surface=name, category=category)[0]
+        rec.extra.update(reduced_speed=bool(cfg.reduced_speed), cell_file=str(cfg.path))
+        recs.append(rec)
+        return rec
+
+    mark("swipes")
+    record_session([name], args.swipes, out, one, seed=args.seed, progress=progress and not args.no_progress)
+    mark("put back")
+    place_tool(cell.robot, grasp.T_base_pad)
+    return grasp
+
+
 def _run_real(args: argparse.Namespace, make_robot=None, *, cell_options: dict | None = None, stdin=None) -> int:
     """`--robot ur5`: a labelled recording session on a real cell (module docstring)."""
     import contextlib
 
     from app.commands.real_job import _load_cfg, confirm, connect_and_check, stopping_on_error
-    from policies.locate import ensure_calibration, grasp_in_cell, place_tool
-    from policies.record import RecordConfig, record_session, record_swipe
+    from policies.record import RecordConfig
     from reasoning.errors import CurlbotError
     from robots.real.cell import RealCell
 
@@ -77,14 +104,22 @@ def _run_real(args: argparse.Namespace, make_robot=None, *, cell_options: dict |
         raise CurlbotError("--surface names a simulated catalog surface; on a real cell use --label NAME[:CATEGORY]")
     name, category = parse_label(args.label)
     cfg = _load_cfg(args)
-    robot = connect_and_check(args, cfg, make_robot, swipes_only=True)
+    rec_cfg = RecordConfig.for_cell(cfg.swipe_settings(), modalities=("sound", "friction", "normal"),
+                                    **({} if args.threshold_n is None else {"threshold_n": args.threshold_n}))
+
+    def dry_job(cell, mark):            # the same session on the checking robot, into a scratch file
+        import tempfile
+
+        with tempfile.TemporaryDirectory(prefix="curlbot_dry_record_") as tmp:
+            _session(cell, args, cfg, rec_cfg, (name, category), Path(tmp) / "dry.h5", [], mark, progress=False)
+
+    robot = connect_and_check(args, cfg, make_robot, job=dry_job)
     if args.dry_run:
+        robot.stop()
         return 0
     with stopping_on_error(robot):
         confirm(f"The arm at {cfg.host} will run the motions above {args.swipes} time(s) over '{name}'.",
                 args, stdin=stdin)
-    rec_cfg = RecordConfig.for_cell(cfg.swipe_settings(), modalities=("sound", "friction", "normal"),
-                                    **({} if args.threshold_n is None else {"threshold_n": args.threshold_n}))
     t0 = time.perf_counter()
     try:
         cell = RealCell.connect(cfg, robot=robot, **dict(cell_options or {}))
@@ -94,18 +129,7 @@ def _run_real(args: argparse.Namespace, make_robot=None, *, cell_options: dict |
         raise
     recs: list = []
     try:
-        ensure_calibration(cell, path=args.calibration)
-        grasp = grasp_in_cell(cell)
-        site = cell.swipe_site()
-
-        def one(surface, i, seed):
-            rec = record_swipe(cell, site, seed, rec_cfg, surface=name, category=category)[0]
-            rec.extra.update(reduced_speed=bool(cfg.reduced_speed), cell_file=str(cfg.path))
-            recs.append(rec)
-            return rec
-
-        record_session([name], args.swipes, args.out, one, seed=args.seed, progress=not args.no_progress)
-        place_tool(cell.robot, grasp.T_base_pad)
+        grasp = _session(cell, args, cfg, rec_cfg, (name, category), args.out, recs, calibration=args.calibration)
     except KeyboardInterrupt:
         with contextlib.suppress(Exception):
             cell.robot.stop()

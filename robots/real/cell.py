@@ -32,10 +32,10 @@ their samples live on one clock, the host's `time.monotonic()` (robots/real/cloc
   stopScript), then the streams, the gripper connection and the cameras.
 
 robots/ imports neither policies/ nor perception/: the camera calibration is loaded by the
-caller (`connect(..., load_calibration=perception.camera.CameraCalibration.load)`) and the
-checks of the whole job's motions (`plan_cell_motions`) live here, where `policies.real` and
-the app reuse them. Nothing in this module has run on hardware; tests/real/ runs it against
-fakes of every device.
+caller (`connect(..., load_calibration=perception.camera.CameraCalibration.load)`). The dry run
+of a job is the job itself on this cell with a `robots.checking.CheckingRobot` and nominal
+sensing (`app.dry_run.DryRunCell`). Nothing in this module has run on hardware; tests/real/
+runs it against fakes of every device.
 """
 
 from __future__ import annotations
@@ -55,14 +55,14 @@ import numpy as np
 from reasoning.errors import ConfigError, CurlbotError
 from robots.cell import Frame, LaneView, NoiseModel, Patch, SensorStreams, ShotLog, Stream, SwipeSettings, \
     SwipeSite, ToolGeometry, clear_view
-from robots.errors import IKError, RobotError, SafetyError
+from robots.errors import RobotError, SafetyError
 from robots.interface import reachable_or_raise
 from robots.real.config import DEVICE_SECTIONS, DevicesConfig
 from robots.rtde_ur5 import RtdeUR5
 from robots.speed_cap import speed_capped
 
-__all__ = ["CELL_SECTIONS", "calibrate_latency_into", "DEFAULT_REAL_CELL", "PlannedMotion", "RealCapture", "RealCell",
-           "RealCellConfig", "VIEW_CLEAR_Q", "load_real_cell", "plan_cell_motions", "store_release_latency"]
+__all__ = ["CELL_SECTIONS", "calibrate_latency_into", "DEFAULT_REAL_CELL", "RealCapture", "RealCell",
+           "RealCellConfig", "VIEW_CLEAR_Q", "load_real_cell", "store_release_latency"]
 
 DEFAULT_REAL_CELL = Path(__file__).resolve().parents[2] / "policies" / "configs" / "real_ur5.toml"
 
@@ -336,116 +336,11 @@ def calibrate_latency_into(path: str | Path, trials: int = 5, gripper=None):
     return res
 
 
-# ============================================================================ motion checks
-@dataclass
-class PlannedMotion:
-    """One motion of the job: what, how (joint or line), where the TCP goes [m], speed
-    [m/s or rad/s], and the verdict of the checks (None when all passed)."""
-
-    step: str
-    kind: str
-    target_m: tuple[float, float, float]
-    speed: float
-    accel: float
-    tcp: str = "tool"
-    problem: str | None = None
-    joint_speed_peak_radps: float | None = field(default=None)
-
-    @property
-    def ok(self) -> bool:
-        return self.problem is None
-
-
+# ============================================================================ poses
 def _T(xyz, R) -> np.ndarray:
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = R, xyz
     return T
-
-
-def _jaw_kin(cfg: RealCellConfig):
-    from robots.kinematics import Kinematics
-    from robots.model import UR5Config, load_ur5
-
-    jaw = np.eye(4)
-    jaw[:3, 3] = cfg.jaw_tcp_offset_m
-    return Kinematics(load_ur5(UR5Config(tcp_offset=jaw)))
-
-
-def plan_cell_motions(robot, cfg: RealCellConfig, shot_speed_mps: float | None,
-                      swipes_only: bool = False) -> list[PlannedMotion]:
-    """Every motion of the real job from the arm's current state, each checked before anything
-    moves: reach by IK, the workspace, Cartesian speed/acceleration, and, for straight lines, the
-    joint position and speed limits along the whole IK-planned line (`robots.planning.plan_line`).
-    `shot_speed_mps`: the release speed the shot would use. Nothing is sent to the robot. In
-    reduced-speed mode the speeds listed are the capped ones and the shot is marked refused.
-    `swipes_only`: the recording session's motions (tool, swipes, put back), no block or shot."""
-    from robots.limits import check_speed, check_tcp_target
-    from robots.planning import plan_line
-
-    kin_tool = robot.kin
-    kin_jaw = _jaw_kin(cfg)
-    limits = robot.limits
-    R_down = kin_tool.fk(robot.model.q_home)[:3, :3]
-    q = np.asarray(robot.joints(), float)
-    d = np.array([*cfg.swipe_direction, 0.0]) / np.linalg.norm(cfg.swipe_direction)
-    side = np.array([-d[1], d[0], 0.0])
-    stand = np.array([*cfg.tool_stand_xy_m, cfg.tool_pad_height_m])
-    start = np.array([*cfg.swipe_start_xy_m, cfg.surface_z_m])
-    block = np.array([cfg.grasp_x_m, cfg.lane_y_m, cfg.block_center_z_m + cfg.grasp_above_center_m])
-    lift = np.array([0.0, 0.0, cfg.lift_m])
-    shot_speed_mps = float(shot_speed_mps or 0.5)
-    shot_len = shot_speed_mps ** 2 / cfg.release_accel_mps2 + 2 * cfg.release_cruise_m
-    f = cfg.reduced_speed_fraction if cfg.reduced_speed else 1.0
-    ms, ma = cfg.move_speed_mps, cfg.move_accel_mps2
-    steps = [
-        ("view: arm clear of the camera", "joint", None, "tool", 1.05, 1.4),
-        ("above the tool stand", "line", stand + lift, "tool", ms, ma),
-        ("grasp the tool", "line", stand, "tool", ms / 2, ma),
-        ("lift the tool", "line", stand + lift, "tool", ms, ma),
-        ("above the swipe start", "line", start + [0, 0, cfg.approach_m], "tool", ms, ma),
-        ("descend until contact (search depth)", "line", start - [0, 0, cfg.search_m], "tool", cfg.probe_speed_mps, ma),
-        ("haptic swipe (force held)", "line", start + d * cfg.swipe_distance_m, "tool", cfg.swipe_speed_mps, cfg.swipe_accel_mps2),
-        ("lift after the haptic swipe", "line", start + d * cfg.swipe_distance_m + lift, "tool", ms, ma),
-        ("above the sound track", "line", start + side * cfg.sound_offset_m + lift, "tool", ms, ma),
-        ("down to the sound track", "line", start + side * cfg.sound_offset_m, "tool", cfg.probe_speed_mps, ma),
-        ("sound swipe", "line", start + side * cfg.sound_offset_m + d * cfg.swipe_distance_m, "tool", cfg.swipe_speed_mps, cfg.swipe_accel_mps2),
-        ("back above the tool stand", "line", stand + lift, "tool", ms, ma),
-        ("put the tool back", "line", stand, "tool", ms / 2, ma),
-        ("above block a (jaw TCP)", "line", block + lift, "jaw", ms, ma),
-        ("grasp block a", "line", block, "jaw", ms / 2, ma),
-        ("shot: accelerate along the lane, release", "line", block + [shot_len, 0, 0], "jaw", shot_speed_mps, cfg.release_accel_mps2),
-    ]
-    if swipes_only:
-        steps = steps[:-3]
-    plan: list[PlannedMotion] = []
-    for name, kind, target, tcp, speed, accel in steps:
-        kin = kin_tool if tcp == "tool" else kin_jaw
-        where = kin.fk(q)[:3, 3] if target is None else target
-        is_shot = name.startswith("shot:")
-        s, a = (speed, accel) if is_shot else (speed * f, accel * f)
-        motion = PlannedMotion(name, kind, tuple(round(float(x), 4) for x in where), float(s), float(a), tcp)
-        try:
-            if kind == "joint":
-                q = np.asarray(cfg.view_clear_q_rad, float)
-            else:
-                T = _T(target, R_down)
-                check_tcp_target(T, limits)
-                check_speed(s, a, limits)
-                q_end = reachable_or_raise(kin, T, q, name)
-                dist = float(np.linalg.norm(T[:3, 3] - kin.fk(q)[:3, 3]))
-                dt = max(1.0 / 500.0, (dist / s + s / a) / 300.0)     # <= ~300 IK samples per line
-                traj = plan_line(kin, q, T[:3, 3], speed_mps=s, accel_mps2=a, dt_s=dt, limits=limits)
-                motion.joint_speed_peak_radps = float(np.abs(traj.qd).max())
-                q = traj.q[-1] if len(traj.q) else q_end
-            if is_shot and cfg.reduced_speed:
-                motion.problem = (f"reduced-speed mode ({100 * f:.0f} %): shots are refused (set-up only); "
-                                  "the line itself passes its checks")
-        except (SafetyError, IKError) as exc:
-            motion.problem = str(exc)
-        plan.append(motion)
-        if motion.problem and not (is_shot and cfg.reduced_speed):
-            break              # later motions start from where this one would have ended
-    return plan
 
 
 # ============================================================================ streams

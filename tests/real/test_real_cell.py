@@ -11,7 +11,8 @@ import pytest
 from reasoning.errors import ConfigError, CurlbotError
 from robots.cell import Cell, SensorStreams, ShotLog, StreamCapture
 from robots.errors import SafetyError
-from robots.real.cell import load_real_cell, plan_cell_motions, store_release_latency
+from robots.planning import plan_line
+from robots.real.cell import load_real_cell, store_release_latency
 
 from cell_fakes import MOTION_CALLS, fake_cell
 
@@ -128,9 +129,10 @@ def test_reduced_speed_caps_every_motion_and_refuses_shots(tmp_path):
             plan = SimpleNamespace(shot="slide", v_r_mps=0.8, accel_mps2=15.0, t_release_s=0.06)
             with pytest.raises(SafetyError, match="reduced-speed mode \\(10 %\\): shots are refused"):
                 cell.shoot(plan, seed=0)
-            motions = plan_cell_motions(cell.robot, cell.config, 0.8)
-    assert motions[-1].step.startswith("shot") and "reduced-speed mode" in motions[-1].problem
-    assert all(m.ok for m in motions[:-1]) and motions[1].speed == pytest.approx(0.025)
+            with pytest.raises(SafetyError, match="reduced-speed mode \\(10 %\\): a shot \\(timed release\\) is refused"):
+                cell.robot.timed_release(plan_line(cell.robot.kin, cell.robot.joints(), direction=(1, 0, 0),
+                                                   distance_m=0.05, speed_mps=0.2, accel_mps2=2.0), release_index=3)
+            assert not {"servoJ"} & set(fk.arm.names())
 
 
 def test_close_stops_the_arm_first_and_the_force_probe_is_refused(tmp_path):

@@ -61,7 +61,8 @@ def _run(fk, tmp_path, **kw):
     out = tmp_path / "recordings.h5"
     clf = kw.pop("clf", RealClassifier())
     stdin = kw.pop("stdin", None)
-    rc = run_real(_args(fk.path, **kw), make_robot=fk.make_robot, stdin=stdin, classifier=clf,
+    make = kw.pop("make_robot", fk.make_robot)
+    rc = run_real(_args(fk.path, **kw), make_robot=make, stdin=stdin, classifier=clf,
                   cell_options={"sound_backend": fk.sound, "out": out})
     return rc, out, clf
 
@@ -82,7 +83,7 @@ def test_the_real_job_runs_every_stage_on_the_fakes_and_saves_the_swipe(tmp_path
         arm, gripper = fk.arm, fk.gripper.state.commands
     assert rc == 0
     printed = capsys.readouterr()
-    assert "all 16 motions pass their checks" in printed.out
+    assert "commands pass their checks; nothing was moved" in printed.out      # the dry run first
     for stage in ("cell", "locate+grasp", "swipe", "classify", "put back", "physics", "shot"):
         assert f"stage: {stage}" in printed.err, stage
     # the motions in order: view pose, approach and grasp the tool, descent (speedL until contact),
@@ -186,3 +187,64 @@ def test_the_job_swipes_with_the_cell_files_swipe_settings(tmp_path, rendered):
     k0, k1 = names.index("forceMode"), names.index("forceModeStop")
     peak = max(np.linalg.norm(arm.calls[i][1][0][:3]) for i in range(k0, k1) if names[i] == "speedL")
     assert peak == pytest.approx(0.2, abs=1e-9)
+
+
+class CommandLog:
+    """The connected arm, its `Robot` commands logged as (what, where the TCP ended) once they ran."""
+
+    KINDS = ("move_joints", "move_linear", "move_until_contact", "swipe", "follow", "timed_release",
+             "gripper_open", "gripper_close")
+
+    def __init__(self, robot, log: list):
+        object.__setattr__(self, "_robot", robot)
+        object.__setattr__(self, "_log", log)
+
+    def __getattr__(self, name):
+        attr = getattr(self._robot, name)
+        if name not in self.KINDS:
+            return attr
+
+        def logged(*a, **kw):
+            out = attr(*a, **kw)
+            self._log.append((name, self._robot.tcp_pose()[:3, 3].copy()))
+            return out
+        return logged
+
+    def __setattr__(self, name, value):
+        setattr(self._robot, name, value)
+
+
+def test_the_dry_run_is_the_job_the_arm_runs(tmp_path, rendered):
+    """The job on the fake arm and the same job on the checking robot (`app.dry_run`, the same
+    stand-in classifier) give the same command sequence, ending at the same places within the
+    nominal values' error (the tool located by camera vs on its stand, the contact found by the
+    fake's force vs the surveyed height): within 5 mm."""
+    from app.dry_run import _curl_job, dry_run
+    from robots.real.cell import load_real_cell
+
+    ran: list = []
+    with _cell(tmp_path, rendered) as fk:
+        rc, _, _ = _run(fk, tmp_path, make_robot=lambda h, u, f=1.0: CommandLog(fk.make_robot(h, u, f), ran))
+        args = _args(fk.path)
+        cfg = load_real_cell(fk.path)
+        checked = dry_run(args, cfg, fk.make_robot(cfg.host, _ur5(cfg)), job=_curl_job(args, RealClassifier()),
+                          print_=lambda line: None)
+    assert rc == 0
+    kinds = [c.kind for c in checked]
+    assert [k for k, _ in ran] == kinds
+    assert kinds.count("swipe") == 2 and kinds.count("timed_release") == 1
+    # where each motion ended (the gripper's commands are left out: the fake controller records
+    # setTcp without applying it to the pose it reports, so the first one under the jaw TCP reads
+    # the tool's TCP there)
+    gaps = [float(np.linalg.norm(p - np.asarray(c.tcp_m))) for (k, p), c in zip(ran, checked)
+            if not k.startswith("gripper")]
+    kinds = [k for k in kinds if not k.startswith("gripper")]
+    assert max(gaps) < 0.005, " ".join(f"{k}:{g:.4f}" for k, g in zip(kinds, gaps))
+
+
+def _ur5(cfg):
+    from robots.model import UR5Config
+
+    T = np.eye(4)
+    T[:3, 3] = cfg.tcp_offset_m
+    return UR5Config(tcp_offset=T)

@@ -30,7 +30,9 @@ def test_real_swipes_of_a_labelled_surface_are_appended_to_the_dataset(tmp_path,
         assert _run_real(_args(fk.path, out), make_robot=fk.make_robot,
                          cell_options={"sound_backend": fk.sound}) == 0
         names = fk.arm.names()
-    assert "all 13 motions pass their checks" in capsys.readouterr().out      # swipes only: no shot
+    printed = capsys.readouterr().out
+    assert "commands pass their checks; nothing was moved" in printed       # the session, dry run first
+    assert printed.count("pressed at 1.00 N") == 2 and "timed_release" not in printed   # 2 swipes, no shot
     recs = read_dataset(out).recordings
     assert len(recs) == 2
     for r in recs:
