@@ -92,7 +92,7 @@ class SimBoard:
 
     def follow(self, T_base_tcp: np.ndarray) -> None:
         import pybullet as p
-        from robots.sim_ur5 import _quat
+        from robots.sim.gripper import _quat
 
         T = np.asarray(T_base_tcp) @ self.T_tcp_board
         p.resetBasePositionAndOrientation(self.body, T[:3, 3].tolist(), _quat(T[:3, :3]),
