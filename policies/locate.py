@@ -47,7 +47,7 @@ from perception.camera import (
     undistorted_rays,
 )
 from reasoning.errors import CurlbotError
-from robots.cell import ToolGeometry
+from robots.cell import VIEW_CLEAR_Q, ToolGeometry  # VIEW_CLEAR_Q: the arm out of the camera's view, re-exported
 from robots.errors import SafetyError
 from robots.interface import Robot, reachable_or_raise
 
@@ -387,9 +387,6 @@ class GraspConfig:
     q_view_rad: tuple[float, ...] | None = None
 
 
-#: The UR5 home pose turned +90 deg about the base: the arm leaves the camera's view (measured
-#: in the simulated cell: at q_home the upper arm hides the stand area).
-VIEW_CLEAR_Q = (np.pi / 2, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0)
 
 
 @dataclass

@@ -188,10 +188,19 @@ class ReleasePlan:
         return asdict(self)
 
 
+def release_line(v_r_mps: float, accel_mps2: float, cruise_m: float) -> tuple[float, float]:
+    """The gripper's line of a release at `v_r_mps` [m/s]: ramp up at `accel_mps2` [m/s^2],
+    cruise `cruise_m` [m], let go, cruise `cruise_m` again, brake. Its length [m] (v^2/a + 2c)
+    and the release time from its start [s] (v/a + c/v): the one formula the planner, the
+    simulated lane and the real cell use."""
+    v, a, c = v_r_mps, accel_mps2, cruise_m
+    return v ** 2 / a + 2 * c, v / a + (c / v if v > 0 else 0.0)
+
+
 def _kinematics(v_r: float, limits: ArmLimits, sheet: Sheet) -> tuple[float, float, float]:
     a, c = limits.accel_mps2, limits.cruise_m
     x_r = sheet.start_m + v_r ** 2 / (2 * a) + c
-    t_r = v_r / a + (c / v_r if v_r > 0 else 0.0)
+    t_r = release_line(v_r, a, c)[1]
     stop = x_r + c + v_r ** 2 / (2 * a)          # cruise on for c after the release, then brake
     return x_r, t_r, stop
 

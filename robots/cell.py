@@ -27,7 +27,11 @@ import numpy as np
 from robots.interface import Robot, SwipeLog
 
 __all__ = ["Cell", "ForceProbe", "Frame", "LaneView", "NoiseModel", "Patch", "SensorStreams", "ShotLog",
-           "Stream", "StreamCapture", "SwipeSettings", "SwipeSite", "ToolGeometry", "clear_view"]
+           "Stream", "StreamCapture", "SwipeSettings", "SwipeSite", "ToolGeometry", "VIEW_CLEAR_Q", "clear_view"]
+
+#: The UR5 home pose turned +90 deg about the base [rad]: the arm out of the fixed camera's view
+#: (the simulated cell's; a real cell states its own in `[moves] view_clear_q_rad`, this by default).
+VIEW_CLEAR_Q = (math.pi / 2, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0)
 
 
 # ------------------------------------------------------------------------------ what crosses

@@ -435,6 +435,7 @@ class RealCell:
         the grasp (`plan_line`: the plan's speed and ramp, joint limits along the whole line) and
         the release command time, led by the gripper's measured latency. Raises `SafetyError` /
         `IKError` naming the binding check."""
+        from reasoning.shots import release_line
         from robots.limits import check_speed, check_tcp_target
         from robots.planning import plan_line
 
@@ -455,12 +456,12 @@ class RealCell:
         if not (math.isfinite(v) and 0 < v <= vmax + 1e-9):
             raise SafetyError(f"release speed {v!r} m/s outside (0, {vmax}] m/s ([lane] max_release_speed_mps, "
                               "the arm's TCP speed limit); nothing moved")
-        distance = v ** 2 / a + 2 * c.release_cruise_m
+        distance, t_line = release_line(v, a, c.release_cruise_m)
         traj = plan_line(robot.kin, q, direction=(1.0, 0.0, 0.0), distance_m=distance, speed_mps=v,
                          accel_mps2=a, dt_s=1.0 / 500.0, limits=robot.limits)
         for T in traj.T_tcp[:: max(1, len(traj) // 50)]:
             check_tcp_target(T, robot.limits)
-        t_r = float(getattr(plan, "t_release_s", v / a + c.release_cruise_m / v))
+        t_r = float(getattr(plan, "t_release_s", t_line))
         t_cmd = float(np.clip(t_r - self.release_latency_s, traj.t_s[0], traj.t_s[-1]))
         return {"T_above": T_above, "T_grasp": T_grasp, "traj": traj, "distance_m": distance, "t_release_s": t_r,
                 "t_command_s": t_cmd, "speed_mps": v, "accel_mps2": a}

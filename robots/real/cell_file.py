@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from reasoning.errors import ConfigError
-from robots.cell import LaneView, NoiseModel, SwipeSettings, ToolGeometry
+from robots.cell import VIEW_CLEAR_Q, LaneView, NoiseModel, SwipeSettings, ToolGeometry
 from robots.real.config import DEVICE_SECTIONS, DevicesConfig
 
 __all__ = ["ALL_SECTIONS", "CELL_SECTIONS", "DEFAULT_COLORS", "DEFAULT_REAL_CELL", "RealCellConfig", "VIEW_CLEAR_Q",
@@ -29,9 +29,6 @@ __all__ = ["ALL_SECTIONS", "CELL_SECTIONS", "DEFAULT_COLORS", "DEFAULT_REAL_CELL
 
 DEFAULT_REAL_CELL = Path(__file__).resolve().parents[2] / "policies" / "configs" / "real_ur5.toml"
 
-#: The UR5 home pose turned +90 deg about the base (the simulated cell's `policies.locate.VIEW_CLEAR_Q`):
-#: the arm out of the fixed camera's view. A real cell states its own in `[moves] view_clear_q_rad`.
-VIEW_CLEAR_Q = (math.pi / 2, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0)
 
 #: Block colours the lane camera looks for (rgb in [0, 1]): a blue, b red, as in the simulated cell.
 DEFAULT_COLORS = {"a": (0.1, 0.3, 0.9), "b": (0.8, 0.1, 0.1)}
@@ -63,15 +60,15 @@ class RealCellConfig:
     swipe_start_xy_m: tuple[float, float] = (0.30, -0.37)
     swipe_direction: tuple[float, float] = (1.0, 0.0)
     surface_z_m: float = 0.01
-    approach_m: float = 0.01
-    search_m: float = 0.02
-    probe_speed_mps: float = 0.01
-    swipe_speed_mps: float = 0.25
-    swipe_accel_mps2: float = 1.2
-    swipe_distance_m: float = 0.30
-    sound_offset_m: float = 0.04
+    approach_m: float = SwipeSettings.approach_m
+    search_m: float = SwipeSettings.search_m
+    probe_speed_mps: float = SwipeSettings.probe_mps
+    swipe_speed_mps: float = SwipeSettings.speed_mps
+    swipe_accel_mps2: float = SwipeSettings.accel_mps2
+    swipe_distance_m: float = SwipeSettings.distance_m
+    sound_offset_m: float = SwipeSettings.sound_offset_m
     contact_threshold_n: float = 1.0
-    force_limit_n: float = 10.0
+    force_limit_n: float = SwipeSettings.force_limit_n
     # [patch]
     patch_center_xy_m: tuple[float, float] = (0.45, -0.35)
     patch_size_xy_m: tuple[float, float] = (0.40, 0.30)

@@ -20,7 +20,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from robots.cell import Frame, NoiseModel, Patch, SensorStreams, ShotLog, SwipeSettings, SwipeSite, ToolGeometry
+from robots.cell import VIEW_CLEAR_Q, Frame, NoiseModel, Patch, SensorStreams, ShotLog, SwipeSettings, SwipeSite, \
+    ToolGeometry
 from robots.sim.sensors import SIGNAL_MODEL_VERSION, XelaSoundTool
 
 __all__ = ["MAIN_JOB_DRAW_SEED", "PATCH_STIFFNESS_RANGE_NPM", "PLACEMENT_REGION", "SimCapture", "SimCell",
@@ -262,7 +263,7 @@ class SimCell:
     def view_clear_q(self) -> tuple[float, ...]:
         """Joint angles [rad] that hold the arm out of the fixed camera's view: home turned +90 deg
         about the base."""
-        return (math.pi / 2, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0)
+        return VIEW_CLEAR_Q
 
     def swipe_site(self) -> SwipeSite:
         return sim_site(self.world, self.robot)

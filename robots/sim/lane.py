@@ -38,7 +38,7 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from reasoning.errors import ConfigError, InfeasibleShotError
-from reasoning.shots import ArmLimits, ReleasePlan, Sheet, success
+from reasoning.shots import ArmLimits, ReleasePlan, Sheet, release_line, success
 from robots.cell import LaneView, NoiseModel, ShotLog, clear_view
 from robots.sim.world import World, WorldConfig
 
@@ -361,7 +361,7 @@ def _deliver_with_arm(plan: ReleasePlan, mu_true: float, sheet: Sheet, *, alpha:
                 raise RobotError(f"the jaws closed on {held!r}, not block a ({a})")
             v_cmd = plan.v_r_mps * speed_scale
             c = limits.cruise_m
-            distance = v_cmd ** 2 / limits.accel_mps2 + 2 * c
+            distance, t_line = release_line(v_cmd, limits.accel_mps2, c)
             traj = plan_line(kin, robot.joints(), direction=(1.0, 0.0, 0.0), distance_m=distance,
                              speed_mps=v_cmd, accel_mps2=limits.accel_mps2, dt_s=1.0 / 1000.0,
                              limits=robot_limits)
@@ -371,7 +371,7 @@ def _deliver_with_arm(plan: ReleasePlan, mu_true: float, sheet: Sheet, *, alpha:
                 raise InfeasibleShotError(f"{plan.shot}: binding limit from the arm planner "
                                           f"(v_r = {plan.v_r_mps:.3f} m/s): {exc}") from exc
             raise
-        t_r = v_cmd / limits.accel_mps2 + c / v_cmd + jitter_s
+        t_r = t_line + jitter_s
         t_r = float(np.clip(t_r, traj.t_s[0], traj.t_s[-1]))
         track: list | None = [] if record else None
         rel = robot.timed_release(traj, release_time_s=t_r)
