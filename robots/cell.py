@@ -27,7 +27,11 @@ import numpy as np
 from robots.interface import Robot, SwipeLog
 
 __all__ = ["Cell", "ForceProbe", "Frame", "LaneView", "NoiseModel", "Patch", "SensorStreams", "ShotLog",
-           "Stream", "StreamCapture", "SwipeSite", "ToolGeometry", "clear_view"]
+           "Stream", "StreamCapture", "SwipeSettings", "SwipeSite", "ToolGeometry", "VIEW_CLEAR_Q", "clear_view"]
+
+#: The UR5 home pose turned +90 deg about the base [rad]: the arm out of the fixed camera's view
+#: (the simulated cell's; a real cell states its own in `[moves] view_clear_q_rad`, this by default).
+VIEW_CLEAR_Q = (math.pi / 2, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0)
 
 
 # ------------------------------------------------------------------------------ what crosses
@@ -96,6 +100,30 @@ class SwipeSite:
 
 
 @dataclass(frozen=True)
+class SwipeSettings:
+    """How a cell swipes (seed 001 Appendix A unless its cell file says otherwise): the one source
+    of these settings for the job, `curlbot record` and the dry run (`Cell.swipe_settings()`; a
+    real cell's `[swipe]` section, a simulated cell's `SimCellConfig.swipe`).
+
+    speed_mps / accel_mps2 / distance_m: the swipe (0.25 m/s, 1.2 m/s^2, 0.3 m). approach_m: the
+    descent starts this far above the expected surface [m]; search_m: how far below it contact
+    may still come [m]; probe_mps: descent speed [m/s]; sound_offset_m: the sound track beside
+    the haptic one [m]; force_limit_n: the arm's force guard during the swipe [N];
+    threshold_n: the descent's stop force [N] (None: the tool's raw-count threshold).
+    """
+
+    speed_mps: float = 0.25
+    accel_mps2: float = 1.2
+    distance_m: float = 0.3
+    approach_m: float = 0.01
+    search_m: float = 0.02
+    probe_mps: float = 0.01
+    sound_offset_m: float = 0.04
+    force_limit_n: float = 10.0
+    threshold_n: float | None = None
+
+
+@dataclass(frozen=True)
 class Patch:
     """The surveyed sample area: centre (x, y) [m], size (along x, across y) [m], top height [m]."""
 
@@ -126,7 +154,8 @@ class ShotLog:
     speed along the lane [m/s], and from what: "measured TCP" or "commanded") and the lane
     camera's image once the blocks rest (the arm moved out of view first); `colors`: block name
     ("a", and "b" unless a slide) -> its rgb in [0, 1]; `frames`: lane-camera images during the
-    shot when video was asked for."""
+    shot when video was asked for; `stops_m`: block name -> its rest (x, y) [m] when the cell
+    states them instead of imaging them (the dry run's cell: the plan's stops), else None."""
 
     release_x_m: float
     release_v_mps: float
@@ -135,6 +164,7 @@ class ShotLog:
     lane_view: LaneView = field(repr=False)
     colors: Mapping[str, Sequence[float]] = field(default_factory=dict)
     frames: tuple = field(repr=False, default=())
+    stops_m: Mapping[str, tuple[float, float]] | None = None
 
 
 @dataclass(frozen=True)
@@ -233,6 +263,8 @@ class Cell(Protocol):
     def view_clear_q(self) -> tuple[float, ...]: ...
 
     def swipe_site(self) -> SwipeSite: ...
+
+    def swipe_settings(self) -> SwipeSettings: ...
 
     def patch(self) -> Patch: ...
 

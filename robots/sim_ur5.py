@@ -19,55 +19,27 @@ then creeps (default 1 mm/s) until the force passes the threshold; the swipe pat
 line along the press direction by an integral force loop (gain from the contact stiffness
 measured while pressing), applied through the Jacobian.
 
-Grasping: contact grasping of a 4 cm block in PyBullet's rigid jaws is unstable (it squirts or
-drifts), so the gripper holds by a documented GRASP CONSTRAINT: `gripper_close()` attaches the
-object found between the jaws with a `JOINT_FIXED` constraint at its current relative pose;
-`gripper_open()` removes it (the object keeps the hand's velocity: the curling release of seed
-001 Sec. V) and draws the finger pads apart. The URDF's jaw boxes never collide with the tool
-or the blocks (the arm's other links do), so a released block is never kicked by the fingers.
+Grasping: a grasp constraint (`robots.sim.gripper.SimGripper`, the jaws and finger pads).
+
+Checking and planning are `robots.interface.Robot`'s (issue 26): this class only executes the
+checked plans (`_exec_*`).
 """
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 import pybullet as p
 
 from robots.errors import RobotError, SafetyError
-from robots.interface import (
-    ContactResult,
-    ReleaseResult,
-    Robot,
-    SwipeLog,
-    as_direction,
-    as_pose,
-    as_positive,
-    reachable_or_raise,
-)
+from robots.interface import ContactResult, ReleaseResult, Robot, SwipeLog, SwipePlan
 from robots.kinematics import Kinematics
-from robots.limits import (
-    Limits,
-    check_contact_force,
-    check_joint_positions,
-    check_joint_velocities,
-    check_speed,
-    check_tcp_target,
-    ur5_limits,
-)
+from robots.limits import Limits, check_joint_positions, ur5_limits
+from robots.sim.gripper import JAW_CENTER_M, JAW_HALF_GAP_M, JAW_TIP_M, SimGripper  # noqa: F401 (re-exported)
 from robots.model import ARM_JOINT_NAMES, FLANGE_FRAME, TOOL_FRAME, UR5Config, load_ur5
-from robots.planning import (
-    SWIPE_ACCEL_MPS2,
-    SWIPE_DISTANCE_M,
-    SWIPE_SPEED_MPS,
-    JointTrajectory,
-    plan_joint_move,
-    plan_line,
-    trapezoid_profile,
-)
+from robots.planning import SWIPE_ACCEL_MPS2, SWIPE_DISTANCE_M, SWIPE_SPEED_MPS, JointTrajectory, plan_line
 
 __all__ = [
     "DEFAULT_PRESS_N",
@@ -83,12 +55,6 @@ __all__ = [
 #: ~38,000 in air, Appendix A); 2 N is our reading of "just above the contact threshold".
 DEFAULT_PRESS_N = 2.0
 
-#: Jaw centre along the flange z [m]: the ur5_gripper URDF's finger boxes span z = 0.01..0.06.
-JAW_CENTER_M = 0.035
-#: Fingertips along the flange z [m].
-JAW_TIP_M = 0.06
-#: Half inner gap of the jaws along the flange x [m]: fingers at x = +-0.03, 5 mm thick.
-JAW_HALF_GAP_M = 0.0275
 _HAND_LINKS = ("wrist_3_link", "ee_link", FLANGE_FRAME, TOOL_FRAME)
 
 
@@ -153,7 +119,7 @@ class _Recorder:
         self.press.append(press)
 
 
-class SimUR5(Robot):
+class SimUR5(SimGripper, Robot):
     """The simulated UR5 in a `robots.sim.world.World`.
 
     world: the World (its `config.ur5` fixes the tool frame). limits: safety limits (default
@@ -300,99 +266,33 @@ class SimUR5(Robot):
         self._update_finger_pads()
         return len(t)
 
-    def _check_start(self, traj: JointTrajectory, tol_rad: float = 2e-3) -> None:
-        q_now = self.joints()
-        err = float(np.abs(np.asarray(traj.q[0]) - q_now).max())
-        if err > tol_rad:
-            raise SafetyError(f"trajectory starts {err:.4f} rad away from the arm's joints "
-                              f"{np.round(q_now, 4).tolist()} (tolerance {tol_rad} rad); "
-                              "move_joints(trajectory.q[0]) first")
+    # ============================================================== planning hooks
+    @property
+    def plan_dt_s(self) -> float:
+        return self.config.plan_dt_s
 
-    def _check_trajectory(self, traj: JointTrajectory) -> None:
-        q = check_joint_positions(traj.q, self.limits)
-        check_joint_velocities(traj.qd, self.limits)
-        if np.any(np.diff(traj.t_s) <= 0):
-            raise SafetyError("trajectory time stamps must be strictly increasing")
-        step = max(1, len(q) // 50)
-        for qk in q[::step]:
-            check_tcp_target(self.kin.fk(qk), self.limits)
-        check_tcp_target(self.kin.fk(q[-1]), self.limits)
-        self._check_start(traj)
+    def _plan_start(self) -> np.ndarray:
+        return self._q_cmd
 
-    # ============================================================== planning helpers
-    def _ik(self, T: np.ndarray, q_seed: np.ndarray, what: str) -> np.ndarray:
-        return reachable_or_raise(self.kin, T, q_seed, what)
+    def using_tcp(self, offset_m):
+        """Refused: the simulated TCP is a link of the arm's URDF (`robots.model`), fixed when the
+        World is built (e.g. `WorldConfig(ur5=jaw_tcp_config())` for blocks)."""
+        raise RobotError("SimUR5's TCP is its URDF link: build the World with the TCP it needs "
+                         "(WorldConfig(ur5=jaw_tcp_config()) for the jaw centre)")
 
-    def _plan_linear(self, q_start: np.ndarray, T_target: np.ndarray, speed_mps: float,
-                     accel_mps2: float) -> JointTrajectory:
-        """Straight line to T_target; orientation slerped when it changes (plan_line holds it)."""
-        T0 = self.kin.fk(q_start)
-        dp = T_target[:3, 3] - T0[:3, 3]
-        dR = pin.log3(T0[:3, :3].T @ T_target[:3, :3])
-        angle = float(np.linalg.norm(dR))
-        if angle < 1e-4:
-            if np.linalg.norm(dp) < 1e-6:
-                return JointTrajectory(np.zeros(1), q_start[None].copy(), np.zeros((1, 6)), T0[None])
-            return plan_line(self.kin, q_start, T_target[:3, 3], speed_mps=speed_mps,
-                             accel_mps2=accel_mps2, dt_s=self.config.plan_dt_s, limits=self.limits)
-        # Rotation counts as the motion of a point 0.1 m from the TCP.
-        length = max(float(np.linalg.norm(dp)), 0.1 * angle)
-        prof = trapezoid_profile(length, speed_mps, accel_mps2, self.config.plan_dt_s)
-        frac = prof.s_m / length
-        q = np.empty((frac.size, 6))
-        T_path = np.repeat(T0[None], frac.size, axis=0)
-        q_prev = q_start
-        for k, f in enumerate(frac):
-            T_path[k, :3, 3] = T0[:3, 3] + f * dp
-            T_path[k, :3, :3] = T0[:3, :3] @ pin.exp3(f * dR)
-            check_tcp_target(T_path[k], self.limits)
-            q[k] = q_prev = self._ik(T_path[k], q_prev, f"move_linear sample {k}")
-        qd = np.gradient(q, prof.t_s, axis=0) if frac.size > 1 else np.zeros_like(q)
-        qd[0] = qd[-1] = 0.0
-        check_joint_positions(q, self.limits)
-        check_joint_velocities(qd, self.limits)
-        return JointTrajectory(prof.t_s.copy(), q, qd, T_path, profile=prof)
-
-    def _plan_joint(self, q_start, q_target, speed_rps, accel_rps2) -> JointTrajectory:
-        traj = plan_joint_move(self.kin, q_start, q_target, speed_radps=speed_rps,
-                               accel_radps2=accel_rps2, dt_s=self.config.plan_dt_s,
-                               limits=self.limits)
-        for T in traj.T_tcp[:: max(1, len(traj) // 50)]:
-            check_tcp_target(T, self.limits)
-        return traj
-
-    # ============================================================== Robot: motion
-    def move_joints(self, q: object, speed_rps: float = 1.0, accel_rps2: float = 2.0) -> None:
-        q_target = check_joint_positions(q, self.limits)
-        if q_target.shape != (6,):
-            raise SafetyError(f"move_joints: q must have shape (6,), got {q_target.shape}")
-        check_tcp_target(self.kin.fk(q_target), self.limits)
-        traj = self._plan_joint(self._q_cmd, q_target, speed_rps, accel_rps2)
+    # ============================================================== Robot: execution
+    def _exec_joints(self, q_target, traj: JointTrajectory, speed_rps: float, accel_rps2: float) -> None:
         self._run(traj)
 
-    def move_linear(self, T_target: object, speed_mps: float = 0.1, accel_mps2: float = 0.5) -> None:
-        T_target = as_pose(T_target, "move_linear target")
-        check_tcp_target(T_target, self.limits)
-        check_speed(speed_mps, accel_mps2, self.limits)
-        self._ik(T_target, self._q_cmd, "move_linear target")
-        self._run(self._plan_linear(self._q_cmd, T_target, speed_mps, accel_mps2))
+    def _exec_linear(self, T_target, traj: JointTrajectory, speed_mps: float, accel_mps2: float) -> None:
+        self._run(traj)
 
-    def follow(self, trajectory: JointTrajectory) -> None:
-        self._check_trajectory(trajectory)
+    def _exec_follow(self, trajectory: JointTrajectory) -> None:
         self._run(trajectory)
 
-    def move_until_contact(self, direction: object, speed_mps: float, force_threshold_n: float,
-                           max_distance_m: float) -> ContactResult:
-        u = as_direction(direction, "move_until_contact direction")
-        vmax = min(self.limits.tcp_speed_max_mps, self.config.contact_speed_max_mps)
-        v = as_positive(speed_mps, "move_until_contact speed_mps", vmax, "m/s")
-        thr = as_positive(force_threshold_n, "move_until_contact force_threshold_n",
-                          self.limits.force_max_n, "N")
-        dmax = as_positive(max_distance_m, "move_until_contact max_distance_m", 0.5, "m")
-        accel = min(self.config.contact_accel_mps2, self.limits.tcp_accel_max_mps2)
-        traj = plan_line(self.kin, self._q_cmd, direction=u, distance_m=dmax, speed_mps=v,
-                         accel_mps2=accel, dt_s=self.config.plan_dt_s, limits=self.limits)
-        return self._until_contact(traj, u, thr, dmax)
+    def _exec_contact(self, traj: JointTrajectory, u: np.ndarray, speed_mps: float, threshold_n: float,
+                      max_distance_m: float) -> ContactResult:
+        return self._until_contact(traj, u, threshold_n, max_distance_m)
 
     def _touching_now(self) -> bool:
         return any(pt[9] > 0 for pt in self._contacts())
@@ -493,45 +393,18 @@ class SimUR5(Robot):
         """See `Robot.swipe`. Called with no arguments it runs the paper's swipe (Appendix A:
         0.3 m at 0.25 m/s, 1.2 m/s^2) along +x over the patch from `default_swipe_start()`,
         pressed at `DEFAULT_PRESS_N` (when T_start is None and force_n is None)."""
-        cfg = self.config
         if T_start is None:
             T_start = self.default_swipe_start()
             force_n = DEFAULT_PRESS_N if force_n is None else force_n
-        T_start = as_pose(T_start, "swipe T_start")
-        u_dir = as_direction(direction, "swipe direction")
-        dist = as_positive(distance_m, "swipe distance_m", 1.0, "m")
-        check_speed(speed_mps, accel_mps2, self.limits)
-        if force_n is not None:
-            force_n = as_positive(force_n, "swipe force_n", self.limits.force_max_n, "N")
-            check_contact_force(force_n, self.limits)
-        press = T_start[:3, 2].copy()  # the tool presses along its own z (pointing down)
-        normal = -press
-        if abs(float(u_dir @ press)) > 1e-3:
-            raise SafetyError(f"swipe direction {np.round(u_dir, 4).tolist()} must be perpendicular "
-                              f"to the tool axis {np.round(press, 4).tolist()} (it has a component "
-                              f"{float(u_dir @ press):.4f} along it)")
-        # --- everything checked and planned before the arm moves
-        check_tcp_target(T_start, self.limits)
-        T_above = T_start.copy()
-        T_above[:3, 3] += normal * cfg.lift_m
-        check_tcp_target(T_above, self.limits)
-        q_above = self._ik(T_above, self._q_cmd, "swipe approach pose")
-        q_start = self._ik(T_start, q_above, "swipe T_start")
-        plan_line(self.kin, q_start, direction=u_dir, distance_m=dist, speed_mps=speed_mps,
-                  accel_mps2=accel_mps2, dt_s=cfg.plan_dt_s, limits=self.limits)
-        if force_n is not None:  # the deepest line the press may reach must be feasible too
-            T_deep = T_start.copy()
-            T_deep[:3, 3] += press * cfg.press_search_m
-            check_tcp_target(T_deep, self.limits)
-            q_deep = self._ik(T_deep, q_start, "swipe press depth")
-            plan_line(self.kin, q_deep, direction=u_dir, distance_m=dist, speed_mps=speed_mps,
-                      accel_mps2=accel_mps2, dt_s=cfg.plan_dt_s, limits=self.limits)
-            T_end_deep = T_deep.copy()
-            T_end_deep[:3, 3] += u_dir * dist
-            check_tcp_target(T_end_deep, self.limits)
+        return super().swipe(T_start, direction, distance_m, speed_mps, accel_mps2, force_n)
+
+    def _exec_swipe(self, plan: SwipePlan) -> SwipeLog:
+        cfg = self.config
+        T_start, u_dir, dist, press, normal = plan.T_start, plan.direction, plan.distance_m, plan.press, plan.normal
+        speed_mps, accel_mps2, force_n = plan.speed_mps, plan.accel_mps2, plan.force_n
         # --- approach from above
-        self._run(self._plan_joint(self._q_cmd, q_above, 1.0, 2.0))
-        self._run(self._plan_linear(self._q_cmd, T_start, 0.05, 0.5))
+        self._run(self.plan_joint(self._q_cmd, plan.q_above, 1.0, 2.0))
+        self._run(self.plan_linear(self._q_cmd, T_start, 0.05, 0.5))
         stiffness = float("nan")
         contact = None
         if force_n is not None:
@@ -558,7 +431,7 @@ class SimUR5(Robot):
         T_lift = T_end.copy()
         T_lift[:3, 3] += normal * cfg.lift_m
         T_lift[:3, :3] = T_start[:3, :3]
-        self._run(self._plan_linear(self._q_cmd, T_lift, 0.05, 0.5))
+        self._run(self.plan_linear(self._q_cmd, T_lift, 0.05, 0.5))
         n = len(rec.t)
         return SwipeLog(
             t_s=np.asarray(rec.t), T_tcp=np.asarray(rec.T).reshape(n, 4, 4),
@@ -591,153 +464,8 @@ class SimUR5(Robot):
             rec.add(t[k], self.joints(), T, v, w, touching, force_n)
         self._command(self._q_cmd, np.zeros(6))
 
-    # ============================================================== Robot: gripper
-    def _graspables(self) -> list[int]:
-        return [self.world.tool_id, *self.world.blocks]
-
-    def _sync_collision_filters(self) -> None:
-        for body in self._graspables():
-            for link in self._hand_links:
-                p.setCollisionFilterPair(self._r, body, link, -1, 0, physicsClientId=self._c)
-
-    def _between_jaws(self) -> int | None:
-        """The graspable body whose centre lies in the jaw region (closest to the jaw centre)."""
-        T_f = self._flange_pose()
-        jaw = T_f[:3, :3] @ np.array([0, 0, JAW_CENTER_M]) + T_f[:3, 3]
-        best, best_d = None, math.inf
-        for body in self._graspables():
-            lo, hi = p.getAABB(body, -1, physicsClientId=self._c)
-            lo, hi = np.asarray(lo), np.asarray(hi)
-            # Overlap of the body's box with the jaw segment (flange z from 0.01 to 0.06 m).
-            seg = [T_f[:3, 3] + T_f[:3, 2] * z for z in np.linspace(0.01, 0.06, 11)]
-            inside = [np.all(s >= lo - 1e-3) and np.all(s <= hi + 1e-3) for s in seg]
-            if not any(inside):
-                continue
-            centre = 0.5 * (lo + hi)
-            lateral = centre - jaw
-            lateral -= T_f[:3, 2] * (lateral @ T_f[:3, 2])
-            d = float(np.linalg.norm(lateral))
-            if d < JAW_HALF_GAP_M and d < best_d:
-                best, best_d = body, d
-        return best
-
-    def _flange_pose(self) -> np.ndarray:
-        s = p.getLinkState(self._r, self._flange_link, computeForwardKinematics=1,
-                           physicsClientId=self._c)
-        T = np.eye(4)
-        T[:3, :3] = np.asarray(p.getMatrixFromQuaternion(s[5])).reshape(3, 3)
-        T[:3, 3] = s[4]
-        return T
-
-    def gripper_close(self) -> int | None:
-        """Close the jaws; the body between them (tool or block) is held by a fixed constraint.
-
-        Returns its PyBullet body id, or None when the jaws closed on nothing.
-        """
-        self._sync_collision_filters()
-        self._jaws_open = False
-        if self._held is None:
-            body = self._between_jaws()
-            if body is not None:
-                T_f = self._flange_pose()
-                pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=self._c)
-                inv_pos, inv_quat = p.invertTransform(T_f[:3, 3].tolist(),
-                                                      _quat(T_f[:3, :3]))
-                rel_pos, rel_quat = p.multiplyTransforms(inv_pos, inv_quat, pos, quat)
-                self._grasp_cid = p.createConstraint(
-                    self._r, self._flange_link, body, -1, p.JOINT_FIXED, (0, 0, 0),
-                    parentFramePosition=rel_pos, childFramePosition=(0, 0, 0),
-                    parentFrameOrientation=rel_quat, childFrameOrientation=(0, 0, 0, 1),
-                    physicsClientId=self._c)
-                p.changeConstraint(self._grasp_cid, maxForce=self.config.grasp_max_force_n,
-                                   physicsClientId=self._c)
-                self._held = body
-                # draw the pads on the object's faces (its half width across the jaws)
-                lo, hi = p.getAABB(body, -1, physicsClientId=self._c)
-                across = np.abs(T_f[:3, 0]) @ (0.5 * (np.asarray(hi) - np.asarray(lo)))
-                self._closed_half_m = float(min(JAW_HALF_GAP_M, across + 0.001))
-        self._update_finger_pads()
-        for _ in range(5):
-            self._step()
-        return self._held
-
-    def gripper_open(self) -> None:
-        """Open the jaws: the held body (if any) is let go with the hand's current velocity."""
-        if self._grasp_cid is not None:
-            p.removeConstraint(self._grasp_cid, physicsClientId=self._c)
-        self._grasp_cid, self._held = None, None
-        self._jaws_open = True
-        self._update_finger_pads()
-
-    @property
-    def held(self) -> int | None:
-        """PyBullet body id of what the gripper holds (None when empty)."""
-        return self._held
-
-    def _make_finger_pads(self) -> list[int]:
-        """Two visual-only finger pads (no collision) drawn open or closed on the URDF jaws."""
-        c = self._c
-        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=(0.004, 0.012, 0.022),
-                                  rgbaColor=(0.2, 0.2, 0.25, 1), physicsClientId=c)
-        return [p.createMultiBody(0, -1, vis, basePosition=(0, 0, -1), physicsClientId=c)
-                for _ in range(2)]
-
-    def _update_finger_pads(self) -> None:
-        T_f = self._flange_pose()
-        if self._jaws_open:
-            half = JAW_HALF_GAP_M
-        else:
-            half = self._closed_half_m if self._held is not None else 0.008
-        q = _quat(T_f[:3, :3])
-        for sign, body in zip((1.0, -1.0), self._finger_ids):
-            pos = T_f[:3, :3] @ np.array([sign * (half - 0.004), 0.0, JAW_CENTER_M + 0.005]) + T_f[:3, 3]
-            p.resetBasePositionAndOrientation(body, pos.tolist(), q, physicsClientId=self._c)
-
-    def tool_grasp_pose(self) -> np.ndarray:
-        """The TCP pose that puts the jaws around the tool on its stand, TCP on the tool's pad.
-
-        Ground truth from the simulator (a policy finds it by camera instead); orientation: the
-        tool axis along the TCP z, the TCP yaw of `q_home`.
-        """
-        T_tool = self.world.T_world_tool()
-        T = self.kin.fk(self.model.q_home)
-        T[:3, 3] = T_tool[:3, 3] - T_tool[:3, 2] * self.world.tool_pad_offset_m
-        return T
-
-    def grasp_pose_for(self, body: int, tip_clearance_m: float = 0.003) -> np.ndarray:
-        """The TCP pose that grasps `body` (a block) from above: jaws pointing down, fingers
-        across the lane (base y, the yaw of `q_home`), as deep as possible while the fingertips
-        stay `tip_clearance_m` [m] above the body's bottom (so they never touch the lane)."""
-        pos, _ = p.getBasePositionAndOrientation(body, physicsClientId=self._c)
-        lo, hi = p.getAABB(body, -1, physicsClientId=self._c)
-        half_h = 0.5 * (hi[2] - lo[2])
-        T_obj = self.kin.fk(self.model.q_home)
-        T_obj[:3, 3] = pos
-        T_flange_obj = np.eye(4)
-        # object centre at flange depth c: its bottom is at c + half_h, the fingertips at JAW_TIP_M
-        T_flange_obj[2, 3] = max(JAW_TIP_M - half_h + tip_clearance_m, JAW_CENTER_M)
-        return T_obj @ np.linalg.inv(T_flange_obj) @ self.model.config.tcp_offset
-
-    def pick_tool(self, speed_mps: float = 0.1, clearance_m: float = 0.08) -> int:
-        """Pick the tool off its stand (ground-truth pose): above, down, close, up. Returns its id."""
-        T = self.tool_grasp_pose()
-        T_above = T.copy()
-        T_above[:3, 3, ] += np.array([0.0, 0.0, clearance_m])
-        self.move_joints(self._ik(T_above, self._q_cmd, "tool approach"))
-        self.move_linear(T, speed_mps, 0.5)
-        held = self.gripper_close()
-        if held != self.world.tool_id:
-            raise RobotError(f"pick_tool: the jaws closed on {held!r}, not the tool "
-                             f"(body {self.world.tool_id})")
-        self.move_linear(T_above, speed_mps, 0.5)
-        return held
-
     # ============================================================== Robot: release
-    def timed_release(self, trajectory: JointTrajectory, release_time_s: float | None = None,
-                      release_index: int | None = None) -> ReleaseResult:
-        k_rel = self._release_index(trajectory, release_time_s, release_index)
-        self._check_trajectory(trajectory)
-        t_rel = float(trajectory.t_s[k_rel] - trajectory.t_s[0])
+    def _exec_release(self, trajectory: JointTrajectory, k_rel: int, t_rel: float) -> ReleaseResult:
         dt = self.world.config.time_step_s
         state: dict = {}
 
@@ -770,11 +498,6 @@ class SimUR5(Robot):
     def stop(self) -> None:
         """Hold the measured position (the simulator never coasts between commands)."""
         self._command(self.joints(), np.zeros(6))
-
-
-def _quat(R: np.ndarray) -> list[float]:
-    x, y, z, w = pin.Quaternion(np.asarray(R)).coeffs()
-    return [float(x), float(y), float(z), float(w)]
 
 
 def make_sim(seed: int = 0, gui: bool = False, pick_tool: bool = True, world_config=None,

@@ -9,14 +9,14 @@ describes the cell: where things are (`[robot]`, `[tool]`, `[swipe]`, `[patch]`,
 key in the wrong section is refused with the valid ones listed.
 
 `RealCell.connect(config)` opens, in this order and without moving anything but the gripper's
-activation: the arm (`CellUR5`, an `RtdeUR5` that stamps its swipes on the host clock and caps
-every speed in reduced-speed mode), the gripper the cell file names (Robotiq URCap socket or a
+activation: the arm (`RtdeUR5`, whose swipes carry their host times; in reduced-speed mode
+behind `robots.speed_cap.SpeedCapped`, which caps every speed), the gripper the cell file names (Robotiq URCap socket or a
 UR digital output), the XELA server's client, the microphone and the two OpenCV cameras. All
 their samples live on one clock, the host's `time.monotonic()` (robots/real/clock.py).
 
 - `capture(modalities, seed)`: a `StreamCapture` started before a swipe (XELA recording,
   microphone stream) and stopped after it; `streams(log)` crops every stream to the swipe's
-  host-time window (`log.extra["t_host_s"]`, stamped by `CellUR5.swipe`) and returns
+  host-time window (`log.extra["t_host_s"]`, stamped by `RtdeUR5.swipe`) and returns
   "friction" / "normal" [N] (XELA taxels through the cell file's gains) and "sound" (Pa or FS).
   "accel": no accelerometer driver exists; it is absent and `meta["absent"]` says so.
 - `shoot(plan, seed=...)`: checks the controller (speed slider, safety mode) and the release
@@ -32,10 +32,10 @@ their samples live on one clock, the host's `time.monotonic()` (robots/real/cloc
   stopScript), then the streams, the gripper connection and the cameras.
 
 robots/ imports neither policies/ nor perception/: the camera calibration is loaded by the
-caller (`connect(..., load_calibration=perception.camera.CameraCalibration.load)`) and the
-checks of the whole job's motions (`plan_cell_motions`) live here, where `policies.real` and
-the app reuse them. Nothing in this module has run on hardware; tests/real/ runs it against
-fakes of every device.
+caller (`connect(..., load_calibration=perception.camera.CameraCalibration.load)`). The dry run
+of a job is the job itself on this cell with a `robots.checking.CheckingRobot` and nominal
+sensing (`app.dry_run.DryRunCell`). Nothing in this module has run on hardware; tests/real/
+runs it against fakes of every device.
 """
 
 from __future__ import annotations
@@ -43,503 +43,31 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import math
-import re
 import time
-import tomllib
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from reasoning.config_file import read_toml
 from reasoning.errors import ConfigError, CurlbotError
-from robots.cell import Frame, LaneView, NoiseModel, Patch, SensorStreams, ShotLog, Stream, SwipeSite, \
-    ToolGeometry, clear_view
-from robots.errors import IKError, RobotError, SafetyError
+from robots.cell import Frame, Patch, SensorStreams, ShotLog, Stream, SwipeSettings, SwipeSite, ToolGeometry, \
+    clear_view
+from robots.errors import RobotError, SafetyError
 from robots.interface import reachable_or_raise
-from robots.real.config import DEVICE_SECTIONS, DevicesConfig
+from robots.real.cell_file import (ALL_SECTIONS, CELL_SECTIONS, DEFAULT_COLORS, DEFAULT_REAL_CELL,  # noqa: F401
+                                   VIEW_CLEAR_Q, RealCellConfig, calibrate_latency_into, load_real_cell,
+                                   store_release_latency)
 from robots.rtde_ur5 import RtdeUR5
+from robots.speed_cap import speed_capped
 
-__all__ = ["CELL_SECTIONS", "CellUR5", "calibrate_latency_into", "DEFAULT_REAL_CELL", "PlannedMotion", "RealCapture", "RealCell",
-           "RealCellConfig", "VIEW_CLEAR_Q", "load_real_cell", "plan_cell_motions", "store_release_latency"]
+__all__ = ["CELL_SECTIONS", "calibrate_latency_into", "DEFAULT_REAL_CELL", "RealCapture", "RealCell",
+           "RealCellConfig", "VIEW_CLEAR_Q", "load_real_cell", "store_release_latency"]
 
-DEFAULT_REAL_CELL = Path(__file__).resolve().parents[2] / "policies" / "configs" / "real_ur5.toml"
-
-#: The UR5 home pose turned +90 deg about the base (the simulated cell's `policies.locate.VIEW_CLEAR_Q`):
-#: the arm out of the fixed camera's view. A real cell states its own in `[moves] view_clear_q_rad`.
-VIEW_CLEAR_Q = (math.pi / 2, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0)
-
-#: Block colours the lane camera looks for (rgb in [0, 1]): a blue, b red, as in the simulated cell.
-DEFAULT_COLORS = {"a": (0.1, 0.3, 0.9), "b": (0.8, 0.1, 0.1)}
-
-
-# ============================================================================ the cell file
-@dataclass(frozen=True)
-class RealCellConfig:
-    """A real cell, all in the robot's base frame (URDF `base_link`), SI units. See the template
-    `policies/configs/real_ur5.toml` (and docs/real_cell.md) for what each field means and where to
-    measure it. `devices`, `noise`, `lane_view`, `colors` come from their own sections; `path` is the
-    file it was read from (relative file names in it are relative to its folder)."""
-
-    # [robot]
-    host: str = "192.168.1.10"
-    tcp_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.14)
-    jaw_tcp_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.035)
-    camera_calibration: str = "curlbot_camera.json"
-    reduced_speed: bool = False
-    reduced_speed_fraction: float = 0.10
-    # [tool]
-    tool_marker_id: int = 7
-    tool_marker_m: float = 0.03375
-    tool_pad_below_marker_m: float = 0.102
-    tool_top_height_m: float | None = 0.202
-    tool_stand_xy_m: tuple[float, float] = (0.30, 0.0)
-    tool_pad_height_m: float = 0.10
-    # [swipe]
-    swipe_start_xy_m: tuple[float, float] = (0.30, -0.37)
-    swipe_direction: tuple[float, float] = (1.0, 0.0)
-    surface_z_m: float = 0.01
-    approach_m: float = 0.01
-    search_m: float = 0.02
-    probe_speed_mps: float = 0.01
-    swipe_speed_mps: float = 0.25
-    swipe_accel_mps2: float = 1.2
-    swipe_distance_m: float = 0.30
-    sound_offset_m: float = 0.04
-    contact_threshold_n: float = 1.0
-    force_limit_n: float = 10.0
-    # [patch]
-    patch_center_xy_m: tuple[float, float] = (0.45, -0.35)
-    patch_size_xy_m: tuple[float, float] = (0.40, 0.30)
-    # [lane]
-    lane_y_m: float = 0.35
-    lane_start_x_m: float = 0.25
-    lane_end_x_m: float = 1.45
-    grasp_x_m: float = 0.28
-    block_center_z_m: float = 0.03
-    block_size_m: float = 0.04
-    grasp_above_center_m: float = 0.012
-    tee_x_m: float = 0.50
-    house_radius_m: float = 0.04
-    release_accel_mps2: float = 15.0
-    release_cruise_m: float = 0.005
-    max_release_speed_mps: float = 1.5
-    # [moves]
-    move_speed_mps: float = 0.25
-    move_accel_mps2: float = 0.5
-    lift_m: float = 0.08
-    view_clear_q_rad: tuple[float, ...] = VIEW_CLEAR_Q
-    # other sections
-    devices: DevicesConfig = field(default_factory=DevicesConfig)
-    noise: NoiseModel = field(default_factory=NoiseModel)
-    lane_view: dict | None = None
-    colors: dict = field(default_factory=lambda: dict(DEFAULT_COLORS))
-    path: str | None = None
-
-    def validated(self) -> "RealCellConfig":
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            values = v if isinstance(v, tuple) else (v,)
-            if any(isinstance(x, float) and not math.isfinite(x) for x in values):
-                raise ConfigError(f"real cell: {f.name} = {v!r}; expected finite numbers")
-        for name in ("move_speed_mps", "move_accel_mps2", "probe_speed_mps", "swipe_speed_mps",
-                     "swipe_accel_mps2", "swipe_distance_m", "contact_threshold_n", "force_limit_n",
-                     "release_accel_mps2", "tool_marker_m", "block_size_m", "max_release_speed_mps"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"real cell: {name} = {getattr(self, name)!r}; expected > 0")
-        if not self.contact_threshold_n < self.force_limit_n:
-            raise ConfigError(f"real cell: contact_threshold_n {self.contact_threshold_n} N must be "
-                              f"below force_limit_n {self.force_limit_n} N")
-        if np.linalg.norm(self.swipe_direction) < 1e-9:
-            raise ConfigError("real cell: swipe_direction is zero; expected a direction in the table plane")
-        if not 0 < self.reduced_speed_fraction <= 0.25:
-            raise ConfigError(f"real cell: reduced_speed_fraction = {self.reduced_speed_fraction!r}; "
-                              "expected 0 < f <= 0.25 (set-up speed, e.g. 0.10)")
-        if len(self.view_clear_q_rad) != 6:
-            raise ConfigError(f"real cell: view_clear_q_rad has {len(self.view_clear_q_rad)} values; expected 6 joints")
-        lat = self.devices.gripper.release_latency_s
-        if lat is not None and not (math.isfinite(lat) and 0 <= lat < 0.5):
-            raise ConfigError(f"[gripper] release_latency_s = {lat!r} s; expected a measured value in [0, 0.5) s "
-                              "(robots.real.gripper.calibrate_release_latency)")
-        return self
-
-    # -- derived
-    @property
-    def folder(self) -> Path:
-        return Path(self.path).parent if self.path else Path.cwd()
-
-    def resolve(self, name: str) -> Path:
-        """A file named in the cell file: absolute, or relative to the cell file's folder."""
-        p = Path(name)
-        return p if p.is_absolute() else self.folder / p
-
-    @property
-    def calibration_path(self) -> Path:
-        return self.resolve(self.camera_calibration)
-
-    @property
-    def release_latency_s(self) -> float | None:
-        return self.devices.gripper.release_latency_s
-
-    def tool_geometry(self) -> ToolGeometry:
-        return ToolGeometry(marker_id=int(self.tool_marker_id), marker_m=float(self.tool_marker_m),
-                            pad_below_marker_m=float(self.tool_pad_below_marker_m),
-                            top_height_m=None if self.tool_top_height_m is None else float(self.tool_top_height_m))
-
-    def make_lane_view(self) -> LaneView:
-        """The `LaneView` of the `[lane_view]` section (ConfigError naming what is missing)."""
-        lv = self.lane_view
-        if not lv:
-            raise ConfigError(f"{self.path or 'real cell'}: no [lane_view] section: the lane camera's intrinsics "
-                              "(K, dist, width_px, height_px, from `curlbot calibrate` on the lane camera) and the "
-                              "surveyed fiducials ([lane_view.fiducials] id = 4x4 pose) are needed to measure stops")
-        missing = [k for k in ("K", "width_px", "height_px", "fiducial_marker_m") if k not in lv]
-        if missing or not lv.get("fiducials"):
-            raise ConfigError(f"[lane_view]: missing {missing + ([] if lv.get('fiducials') else ['fiducials'])}")
-        K = np.asarray(lv["K"], float)
-        if K.shape != (3, 3):
-            raise ConfigError(f"[lane_view] K has shape {K.shape}; expected 3x3")
-        poses = {}
-        for key, T in lv["fiducials"].items():
-            T = np.asarray(T, float)
-            if T.shape != (4, 4):
-                raise ConfigError(f"[lane_view.fiducials] {key}: shape {T.shape}; expected a 4x4 pose")
-            poses[int(key)] = T
-        return LaneView(K=K, dist=np.asarray(lv.get("dist", [0.0] * 5), float), width_px=int(lv["width_px"]),
-                        height_px=int(lv["height_px"]), fiducial_poses=poses,
-                        fiducial_marker_m=float(lv["fiducial_marker_m"]),
-                        block_top_z_m=float(lv.get("block_top_z_m", self.block_center_z_m + self.block_size_m / 2)),
-                        lane_y_m=float(self.lane_y_m))
-
-
-#: Which keys each plain section of the cell file holds (the file key -> the config field).
-CELL_SECTIONS: dict[str, dict[str, str]] = {
-    "robot": {"host": "host", "tcp_offset_m": "tcp_offset_m", "jaw_tcp_offset_m": "jaw_tcp_offset_m",
-              "camera_calibration": "camera_calibration", "reduced_speed": "reduced_speed",
-              "reduced_speed_fraction": "reduced_speed_fraction"},
-    "tool": {"tool_marker_id": "tool_marker_id", "tool_marker_m": "tool_marker_m",
-             "pad_below_marker_m": "tool_pad_below_marker_m", "top_height_m": "tool_top_height_m",
-             "tool_stand_xy_m": "tool_stand_xy_m", "tool_pad_height_m": "tool_pad_height_m"},
-    "swipe": {k: k for k in ("swipe_start_xy_m", "swipe_direction", "surface_z_m", "approach_m", "search_m",
-                             "probe_speed_mps", "swipe_speed_mps", "swipe_accel_mps2", "swipe_distance_m",
-                             "sound_offset_m", "contact_threshold_n", "force_limit_n")},
-    "patch": {"center_xy_m": "patch_center_xy_m", "size_xy_m": "patch_size_xy_m"},
-    "lane": {k: k for k in ("lane_y_m", "lane_start_x_m", "lane_end_x_m", "grasp_x_m", "block_center_z_m",
-                            "block_size_m", "grasp_above_center_m", "tee_x_m", "house_radius_m",
-                            "release_accel_mps2", "release_cruise_m", "max_release_speed_mps")},
-    "moves": {k: k for k in ("move_speed_mps", "move_accel_mps2", "lift_m", "view_clear_q_rad")},
-}
-_LANE_VIEW_KEYS = ("K", "dist", "width_px", "height_px", "fiducial_marker_m", "block_top_z_m", "fiducials", "colors")
-ALL_SECTIONS = tuple(CELL_SECTIONS) + ("noise", "lane_view") + DEVICE_SECTIONS
-
-
-def _value(v):
-    if isinstance(v, list):
-        return tuple(float(x) if isinstance(x, (int, float)) and not isinstance(x, bool) else x for x in v)
-    return v
-
-
-def load_real_cell(path: str | Path | None = None, **overrides) -> RealCellConfig:
-    """Read a cell file (default: the template). An unknown section or key is refused, naming the
-    valid ones. `overrides` replace fields after reading (e.g. host=..., reduced_speed=True)."""
-    path = Path(path) if path is not None else DEFAULT_REAL_CELL
-    if not path.exists():
-        raise ConfigError(f"no real-cell file at {path}; copy {DEFAULT_REAL_CELL} and edit it")
-    raw = read_toml(path, "real-cell file")
-    unknown = sorted(k for k in raw if k not in ALL_SECTIONS)
-    if unknown:
-        raise ConfigError(f"{path}: unknown sections or top-level keys {unknown}; valid sections: "
-                          f"{list(ALL_SECTIONS)}")
-    kw: dict[str, Any] = {}
-    for section, keys in CELL_SECTIONS.items():
-        table = raw.get(section, {})
-        if not isinstance(table, dict):
-            raise ConfigError(f"{path}: [{section}] must be a table")
-        bad = sorted(set(table) - set(keys))
-        if bad:
-            raise ConfigError(f"{path}: [{section}]: unknown keys {bad}; known: {sorted(keys)}")
-        kw.update({keys[k]: _value(v) for k, v in table.items()})
-    noise_raw = dict(raw.get("noise", {}))
-    known = {f.name for f in dataclasses.fields(NoiseModel)}
-    bad = sorted(set(noise_raw) - known)
-    if bad:
-        raise ConfigError(f"{path}: [noise]: unknown keys {bad}; known: {sorted(known)}")
-    lane_view = dict(raw["lane_view"]) if "lane_view" in raw else None
-    colors = dict(DEFAULT_COLORS)
-    if lane_view is not None:
-        bad = sorted(set(lane_view) - set(_LANE_VIEW_KEYS))
-        if bad:
-            raise ConfigError(f"{path}: [lane_view]: unknown keys {bad}; known: {sorted(_LANE_VIEW_KEYS)}")
-        colors.update({k: tuple(float(c) for c in v) for k, v in lane_view.pop("colors", {}).items()})
-    host = overrides.get("host") or kw.get("host") or RealCellConfig.host
-    devices = DevicesConfig.from_mapping({k: raw[k] for k in DEVICE_SECTIONS if k in raw}, robot_host=host)
-    cfg = RealCellConfig(**kw, devices=devices, noise=NoiseModel(**noise_raw), lane_view=lane_view,
-                         colors=colors, path=str(path))
-    overrides = {k: v for k, v in overrides.items() if v is not None}
-    if overrides:
-        cfg = dataclasses.replace(cfg, **overrides)
-    return cfg.validated()
-
-
-def store_release_latency(path: str | Path, latency_s: float) -> None:
-    """Write `release_latency_s = <latency_s>` into the cell file's `[gripper]` section (replacing
-    a previous value, adding the section when missing); the rest of the file is kept as written.
-    The value is what `robots.real.gripper.calibrate_release_latency(...).release_latency_s` measured."""
-    if not (math.isfinite(latency_s) and 0 <= latency_s < 0.5):
-        raise ConfigError(f"release latency {latency_s!r} s is not a plausible measurement (0-0.5 s)")
-    path = Path(path)
-    text = path.read_text()
-    line = f"release_latency_s = {latency_s:.4f}             # measured by calibrate_release_latency"
-    lines = text.splitlines()
-    start = next((i for i, s in enumerate(lines) if re.match(r"\s*\[gripper\]\s*(#.*)?$", s)), None)
-    if start is None:
-        lines += ["", "[gripper]", line]
-    else:
-        end = next((i for i in range(start + 1, len(lines)) if re.match(r"\s*\[", lines[i])), len(lines))
-        hit = next((i for i in range(start + 1, end) if re.match(r"\s*release_latency_s\s*=", lines[i])), None)
-        if hit is None:
-            lines.insert(start + 1, line)
-        else:
-            lines[hit] = line
-    new = "\n".join(lines) + "\n"
-    tomllib.loads(new)   # still valid TOML
-    path.write_text(new)
-
-
-def calibrate_latency_into(path: str | Path, trials: int = 5, gripper=None):
-    """The release-latency calibration of the cell file's gripper, stored in its `[gripper]`
-    section (`store_release_latency`): put a block between the open jaws first. `gripper`: an
-    already connected one (default: the cell file's, connected here; a `ur_digital_out` gripper
-    needs its object input and the receive interface, so pass it in). Returns the `ReleaseLatency`."""
-    from robots.real.gripper import calibrate_release_latency, make_gripper
-
-    cfg = load_real_cell(path)
-    g = gripper if gripper is not None else make_gripper(cfg.devices.gripper)
-    try:
-        res = calibrate_release_latency(g, trials=trials)
-    finally:
-        if gripper is None and hasattr(g, "close_connection"):
-            g.close_connection()
-    store_release_latency(path, res.release_latency_s)
-    return res
-
-
-# ============================================================================ motion checks
-@dataclass
-class PlannedMotion:
-    """One motion of the job: what, how (joint or line), where the TCP goes [m], speed
-    [m/s or rad/s], and the verdict of the checks (None when all passed)."""
-
-    step: str
-    kind: str
-    target_m: tuple[float, float, float]
-    speed: float
-    accel: float
-    tcp: str = "tool"
-    problem: str | None = None
-    joint_speed_peak_radps: float | None = field(default=None)
-
-    @property
-    def ok(self) -> bool:
-        return self.problem is None
-
-
+# ============================================================================ poses
 def _T(xyz, R) -> np.ndarray:
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = R, xyz
     return T
-
-
-def _jaw_kin(cfg: RealCellConfig):
-    from robots.kinematics import Kinematics
-    from robots.model import UR5Config, load_ur5
-
-    jaw = np.eye(4)
-    jaw[:3, 3] = cfg.jaw_tcp_offset_m
-    return Kinematics(load_ur5(UR5Config(tcp_offset=jaw)))
-
-
-def plan_cell_motions(robot, cfg: RealCellConfig, shot_speed_mps: float | None,
-                      swipes_only: bool = False) -> list[PlannedMotion]:
-    """Every motion of the real job from the arm's current state, each checked before anything
-    moves: reach by IK, the workspace, Cartesian speed/acceleration, and, for straight lines, the
-    joint position and speed limits along the whole IK-planned line (`robots.planning.plan_line`).
-    `shot_speed_mps`: the release speed the shot would use. Nothing is sent to the robot. In
-    reduced-speed mode the speeds listed are the capped ones and the shot is marked refused.
-    `swipes_only`: the recording session's motions (tool, swipes, put back), no block or shot."""
-    from robots.limits import check_speed, check_tcp_target
-    from robots.planning import plan_line
-
-    kin_tool = robot.kin
-    kin_jaw = _jaw_kin(cfg)
-    limits = robot.limits
-    R_down = kin_tool.fk(robot.model.q_home)[:3, :3]
-    q = np.asarray(robot.joints(), float)
-    d = np.array([*cfg.swipe_direction, 0.0]) / np.linalg.norm(cfg.swipe_direction)
-    side = np.array([-d[1], d[0], 0.0])
-    stand = np.array([*cfg.tool_stand_xy_m, cfg.tool_pad_height_m])
-    start = np.array([*cfg.swipe_start_xy_m, cfg.surface_z_m])
-    block = np.array([cfg.grasp_x_m, cfg.lane_y_m, cfg.block_center_z_m + cfg.grasp_above_center_m])
-    lift = np.array([0.0, 0.0, cfg.lift_m])
-    shot_speed_mps = float(shot_speed_mps or 0.5)
-    shot_len = shot_speed_mps ** 2 / cfg.release_accel_mps2 + 2 * cfg.release_cruise_m
-    f = cfg.reduced_speed_fraction if cfg.reduced_speed else 1.0
-    ms, ma = cfg.move_speed_mps, cfg.move_accel_mps2
-    steps = [
-        ("view: arm clear of the camera", "joint", None, "tool", 1.05, 1.4),
-        ("above the tool stand", "line", stand + lift, "tool", ms, ma),
-        ("grasp the tool", "line", stand, "tool", ms / 2, ma),
-        ("lift the tool", "line", stand + lift, "tool", ms, ma),
-        ("above the swipe start", "line", start + [0, 0, cfg.approach_m], "tool", ms, ma),
-        ("descend until contact (search depth)", "line", start - [0, 0, cfg.search_m], "tool", cfg.probe_speed_mps, ma),
-        ("haptic swipe (force held)", "line", start + d * cfg.swipe_distance_m, "tool", cfg.swipe_speed_mps, cfg.swipe_accel_mps2),
-        ("lift after the haptic swipe", "line", start + d * cfg.swipe_distance_m + lift, "tool", ms, ma),
-        ("above the sound track", "line", start + side * cfg.sound_offset_m + lift, "tool", ms, ma),
-        ("down to the sound track", "line", start + side * cfg.sound_offset_m, "tool", cfg.probe_speed_mps, ma),
-        ("sound swipe", "line", start + side * cfg.sound_offset_m + d * cfg.swipe_distance_m, "tool", cfg.swipe_speed_mps, cfg.swipe_accel_mps2),
-        ("back above the tool stand", "line", stand + lift, "tool", ms, ma),
-        ("put the tool back", "line", stand, "tool", ms / 2, ma),
-        ("above block a (jaw TCP)", "line", block + lift, "jaw", ms, ma),
-        ("grasp block a", "line", block, "jaw", ms / 2, ma),
-        ("shot: accelerate along the lane, release", "line", block + [shot_len, 0, 0], "jaw", shot_speed_mps, cfg.release_accel_mps2),
-    ]
-    if swipes_only:
-        steps = steps[:-3]
-    plan: list[PlannedMotion] = []
-    for name, kind, target, tcp, speed, accel in steps:
-        kin = kin_tool if tcp == "tool" else kin_jaw
-        where = kin.fk(q)[:3, 3] if target is None else target
-        is_shot = name.startswith("shot:")
-        s, a = (speed, accel) if is_shot else (speed * f, accel * f)
-        motion = PlannedMotion(name, kind, tuple(round(float(x), 4) for x in where), float(s), float(a), tcp)
-        try:
-            if kind == "joint":
-                q = np.asarray(cfg.view_clear_q_rad, float)
-            else:
-                T = _T(target, R_down)
-                check_tcp_target(T, limits)
-                check_speed(s, a, limits)
-                q_end = reachable_or_raise(kin, T, q, name)
-                dist = float(np.linalg.norm(T[:3, 3] - kin.fk(q)[:3, 3]))
-                dt = max(1.0 / 500.0, (dist / s + s / a) / 300.0)     # <= ~300 IK samples per line
-                traj = plan_line(kin, q, T[:3, 3], speed_mps=s, accel_mps2=a, dt_s=dt, limits=limits)
-                motion.joint_speed_peak_radps = float(np.abs(traj.qd).max())
-                q = traj.q[-1] if len(traj.q) else q_end
-            if is_shot and cfg.reduced_speed:
-                motion.problem = (f"reduced-speed mode ({100 * f:.0f} %): shots are refused (set-up only); "
-                                  "the line itself passes its checks")
-        except (SafetyError, IKError) as exc:
-            motion.problem = str(exc)
-        plan.append(motion)
-        if motion.problem and not (is_shot and cfg.reduced_speed):
-            break              # later motions start from where this one would have ended
-    return plan
-
-
-# ============================================================================ the arm
-class _StampingControl:
-    """ur_rtde's control interface, passed through; the host time of every speedL is kept (the
-    swipe logs one row right after each, so the last len(log) stamps are the log's host times)."""
-
-    def __init__(self, control, clock=time.monotonic):
-        self._control, self._clock = control, clock
-        self.speedl_host_s: list[float] = []
-
-    def speedL(self, *args, **kw):
-        self.speedl_host_s.append(self._clock())
-        return self._control.speedL(*args, **kw)
-
-    def __getattr__(self, name):
-        return getattr(self._control, name)
-
-
-class CellUR5(RtdeUR5):
-    """`RtdeUR5` as a real cell runs it: swipes carry their host times (`log.extra["t_host_s"]`,
-    the one clock of robots/real/clock.py) and, with `speed_fraction` < 1 (reduced-speed mode),
-    every speed and acceleration is capped to that fraction, trajectories are stretched in time
-    and `timed_release` (a shot) is refused."""
-
-    def __init__(self, *args, speed_fraction: float = 1.0, clock=time.monotonic, **kw):
-        super().__init__(*args, **kw)
-        self._base_config = self.config
-        self.speed_fraction = speed_fraction
-        self.control = _StampingControl(self.control, clock)
-
-    @property
-    def speed_fraction(self) -> float:
-        return self._speed_fraction
-
-    @speed_fraction.setter
-    def speed_fraction(self, value: float) -> None:
-        """Set the cap (1.0: none); the controller-side approach speeds of `RtdeConfig` follow."""
-        f = float(value)
-        if not 0 < f <= 1:
-            raise ConfigError(f"speed fraction {value!r}; expected 0 < f <= 1")
-        self._speed_fraction = f
-        c = self._base_config
-        self.config = c if f == 1.0 else dataclasses.replace(
-            c, contact_speed_max_mps=c.contact_speed_max_mps * f, press_approach_mps=c.press_approach_mps * f,
-            approach_speed_mps=c.approach_speed_mps * f, approach_accel_mps2=c.approach_accel_mps2 * f,
-            contact_accel_mps2=c.contact_accel_mps2 * f)
-
-    @contextlib.contextmanager
-    def using_tcp(self, offset_m):
-        """The TCP at `offset_m` (flange frame) for the block, on the controller too (setTcp), then
-        back: a shot is planned and checked for the jaw centre, not for the absent tool's pad."""
-        from robots.kinematics import Kinematics
-        from robots.model import load_ur5
-        from robots.rtde_ur5 import matrix_to_pose_vector
-
-        old = (self.model, self.kin)
-        T = np.eye(4)
-        T[:3, 3] = offset_m
-        self.model = load_ur5(dataclasses.replace(old[0].config, tcp_offset=T))
-        self.kin = Kinematics(self.model)
-        self.control.setTcp(matrix_to_pose_vector(T))
-        try:
-            yield self
-        finally:
-            self.model, self.kin = old
-            with contextlib.suppress(Exception):
-                self.control.setTcp(matrix_to_pose_vector(old[0].config.tcp_offset))
-
-    @property
-    def reduced(self) -> bool:
-        return self.speed_fraction < 1.0
-
-    def move_joints(self, q, speed_rps: float = 1.0, accel_rps2: float = 2.0) -> None:
-        f = self.speed_fraction
-        super().move_joints(q, speed_rps * f, accel_rps2 * f)
-
-    def move_linear(self, T_target, speed_mps: float = 0.1, accel_mps2: float = 0.5) -> None:
-        f = self.speed_fraction
-        super().move_linear(T_target, speed_mps * f, accel_mps2 * f)
-
-    def move_until_contact(self, direction, speed_mps, force_threshold_n, max_distance_m):
-        return super().move_until_contact(direction, speed_mps * self.speed_fraction, force_threshold_n,
-                                          max_distance_m)
-
-    def swipe(self, T_start, direction, distance_m, speed_mps, accel_mps2, force_n=None):
-        f = self.speed_fraction
-        self.control.speedl_host_s = []
-        log = super().swipe(T_start, direction, distance_m, speed_mps * f, accel_mps2 * f, force_n)
-        stamps = self.control.speedl_host_s[-len(log):] if len(log) else []
-        log.extra["t_host_s"] = np.asarray(stamps, float)
-        log.extra["speed_fraction"] = f
-        return log
-
-    def follow(self, trajectory) -> None:
-        if self.reduced:
-            f, t0 = self.speed_fraction, trajectory.t_s[0]
-            trajectory = dataclasses.replace(trajectory, t_s=t0 + (trajectory.t_s - t0) / f, qd=trajectory.qd * f)
-        super().follow(trajectory)
-
-    def timed_release(self, trajectory, release_time_s=None, release_index=None):
-        if self.reduced:
-            raise SafetyError(f"reduced-speed mode ({100 * self.speed_fraction:.0f} %): a shot (timed "
-                              "release) is refused; nothing moved. Leave reduced-speed mode to shoot")
-        return super().timed_release(trajectory, release_time_s, release_index)
 
 
 # ============================================================================ streams
@@ -746,8 +274,7 @@ class RealCell:
                 T = np.eye(4)
                 T[:3, 3] = cfg.tcp_offset_m
                 robot = (make_robot or _rtde_factory)(cfg.host, UR5Config(tcp_offset=T), f)
-            elif cfg.reduced_speed and getattr(robot, "speed_fraction", 1.0) != f:
-                robot.speed_fraction = f
+            robot = speed_capped(robot, f)
             if gripper is None and "gripper" in want:
                 gripper = make_gripper(cfg.devices.gripper, receive=getattr(robot, "receive", None))
                 opened.append(gripper)
@@ -833,6 +360,9 @@ class RealCell:
         return SwipeSite(start_xy_m=tuple(map(float, c.swipe_start_xy_m)), surface_z_m=float(c.surface_z_m),
                          direction=tuple(map(float, d)), R_tool_down=self.robot.kin.fk(self.robot.model.q_home)[:3, :3])
 
+    def swipe_settings(self) -> SwipeSettings:
+        return self.config.swipe_settings()
+
     def patch(self) -> Patch:
         c = self.config
         return Patch(tuple(map(float, c.patch_center_xy_m)), tuple(map(float, c.patch_size_xy_m)), float(c.surface_z_m))
@@ -892,10 +422,12 @@ class RealCell:
                            "integrated (robots/real has none); run --sensor force in simulation (--robot sim)")
 
     # ------------------------------------------------------------------ the shot
+    @contextlib.contextmanager
     def _jaw_tcp(self):
-        """The arm with its TCP at the jaw centre for the duration (CellUR5.using_tcp)."""
+        """The arm with its TCP at the jaw centre for the duration (`RtdeUR5.using_tcp`)."""
         use = getattr(self.robot, "using_tcp", None)
-        return use(self.config.jaw_tcp_offset_m) if use is not None else contextlib.nullcontext(self.robot)
+        with (use(self.config.jaw_tcp_offset_m) if use is not None else contextlib.nullcontext()):
+            yield self.robot
 
     def plan_shot(self, plan) -> dict:
         """Every motion of a shot, checked before anything moves (call with the jaw TCP set:
@@ -903,6 +435,7 @@ class RealCell:
         the grasp (`plan_line`: the plan's speed and ramp, joint limits along the whole line) and
         the release command time, led by the gripper's measured latency. Raises `SafetyError` /
         `IKError` naming the binding check."""
+        from reasoning.shots import release_line
         from robots.limits import check_speed, check_tcp_target
         from robots.planning import plan_line
 
@@ -923,12 +456,12 @@ class RealCell:
         if not (math.isfinite(v) and 0 < v <= vmax + 1e-9):
             raise SafetyError(f"release speed {v!r} m/s outside (0, {vmax}] m/s ([lane] max_release_speed_mps, "
                               "the arm's TCP speed limit); nothing moved")
-        distance = v ** 2 / a + 2 * c.release_cruise_m
+        distance, t_line = release_line(v, a, c.release_cruise_m)
         traj = plan_line(robot.kin, q, direction=(1.0, 0.0, 0.0), distance_m=distance, speed_mps=v,
                          accel_mps2=a, dt_s=1.0 / 500.0, limits=robot.limits)
         for T in traj.T_tcp[:: max(1, len(traj) // 50)]:
             check_tcp_target(T, robot.limits)
-        t_r = float(getattr(plan, "t_release_s", v / a + c.release_cruise_m / v))
+        t_r = float(getattr(plan, "t_release_s", t_line))
         t_cmd = float(np.clip(t_r - self.release_latency_s, traj.t_s[0], traj.t_s[-1]))
         return {"T_above": T_above, "T_grasp": T_grasp, "traj": traj, "distance_m": distance, "t_release_s": t_r,
                 "t_command_s": t_cmd, "speed_mps": v, "accel_mps2": a}
@@ -978,10 +511,14 @@ class RealCell:
             x_rel = float(np.asarray(rel.T_tcp, float)[0, 3] + dx)
             v_rel = float(np.asarray(rel.tcp_velocity_mps, float)[0] + dv)
             clear_view(robot)
-        frame = self.lane_camera()
         colors = {"a": c.colors["a"]} if getattr(plan, "shot", "") == "slide" else dict(c.colors)
-        return ShotLog(release_x_m=x_rel, release_v_mps=v_rel, release_from="measured TCP (at the open command, + the planned advance over the gripper latency)",
-                       lane_image=frame.image, lane_view=view, colors=colors)
+        return self._shot_log(plan, ShotLog(
+            release_x_m=x_rel, release_v_mps=v_rel, lane_view=view, colors=colors, lane_image=np.zeros((0, 0, 3)),
+            release_from="measured TCP (at the open command, + the planned advance over the gripper latency)"))
+
+    def _shot_log(self, plan, log: ShotLog) -> ShotLog:
+        """The shot's log with the lane camera's image once the blocks rest (the arm out of view)."""
+        return dataclasses.replace(log, lane_image=self.lane_camera().image)
 
     # ------------------------------------------------------------------ the rest
     def truth(self) -> dict:
@@ -1024,4 +561,5 @@ class RealCell:
 
 
 def _rtde_factory(host, ur5, speed_fraction):
-    return CellUR5(host=host, ur5=ur5, speed_fraction=speed_fraction)
+    """The cell's arm: `RtdeUR5`, in reduced-speed mode behind `robots.speed_cap.SpeedCapped`."""
+    return speed_capped(RtdeUR5(host=host, ur5=ur5), speed_fraction)

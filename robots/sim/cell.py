@@ -20,7 +20,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from robots.cell import Frame, NoiseModel, Patch, SensorStreams, ShotLog, SwipeSite, ToolGeometry
+from robots.cell import VIEW_CLEAR_Q, Frame, NoiseModel, Patch, SensorStreams, ShotLog, SwipeSettings, SwipeSite, \
+    ToolGeometry
 from robots.sim.sensors import SIGNAL_MODEL_VERSION, XelaSoundTool
 
 __all__ = ["MAIN_JOB_DRAW_SEED", "PATCH_STIFFNESS_RANGE_NPM", "PLACEMENT_REGION", "SimCapture", "SimCell",
@@ -92,7 +93,7 @@ class SimBoard:
 
     def follow(self, T_base_tcp: np.ndarray) -> None:
         import pybullet as p
-        from robots.sim_ur5 import _quat
+        from robots.sim.gripper import _quat
 
         T = np.asarray(T_base_tcp) @ self.T_tcp_board
         p.resetBasePositionAndOrientation(self.body, T[:3, 3].tolist(), _quat(T[:3, :3]),
@@ -193,7 +194,8 @@ class SimCellConfig:
     block_*: the blocks' restitution [-], mass [kg] and edge [m] (the material table's);
     calibration_path: the fixed camera's calibration store (default:
     `robots.model.cache_dir() / "camera_sim.json"`); hook(world): called once the cell is
-    built (tests provoke faults with it)."""
+    built (tests provoke faults with it); swipe: how the cell swipes (`SwipeSettings`, seed 001
+    Appendix A by default)."""
 
     surface: object = None
     seed: int = 0
@@ -204,6 +206,7 @@ class SimCellConfig:
     block_size_m: float = 0.04
     calibration_path: str | None = None
     hook: Callable[[object], None] | None = None
+    swipe: SwipeSettings = field(default_factory=SwipeSettings)
 
 
 class SimCell:
@@ -260,10 +263,13 @@ class SimCell:
     def view_clear_q(self) -> tuple[float, ...]:
         """Joint angles [rad] that hold the arm out of the fixed camera's view: home turned +90 deg
         about the base."""
-        return (math.pi / 2, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0)
+        return VIEW_CLEAR_Q
 
     def swipe_site(self) -> SwipeSite:
         return sim_site(self.world, self.robot)
+
+    def swipe_settings(self) -> SwipeSettings:
+        return self.config.swipe
 
     def patch(self) -> Patch:
         cfg = self.world.config
