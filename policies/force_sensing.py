@@ -29,6 +29,7 @@ from typing import Sequence
 import numpy as np
 
 from perception.recording import Recording
+from reasoning import seeds as _seeds
 from reasoning.errors import ConfigError, CurlbotError
 from robots.cell import ForceProbe, Patch
 
@@ -65,7 +66,7 @@ RECIPE = "curlbot train-force --seed 0 --out perception/weights/kerzel_sim_force
 #: Seed of the drawn (prior) materials the shipped network trains on (`app.force_data`). The
 #: benches draw their never-seen materials with `draw_unseen(category, n, seed)` for trial seeds
 #: from 0 to ~1e5, which never equals this, and the checkpoint lists every material it saw (checked).
-TRAIN_DRAW_SEED = 900001
+TRAIN_DRAW_SEED = _seeds.family("force-network training").at(1)     # 900001 (reasoning/seeds.py)
 
 
 class ClassifierMismatchError(ConfigError):

@@ -40,6 +40,12 @@ from dataclasses import asdict
 import numpy as np
 from tqdm import tqdm
 
+from reasoning import seeds as _seeds
+
+#: draw_unseen seed of the drawn surfaces and the shot-noise offset of their shots (reasoning/seeds.py)
+DRAWN_SEED = _seeds.family("bench curling, drawn").lo               # 30000
+DRAWN_NOISE = _seeds.family("bench curling drawn-shot noise")         # from 500000
+
 NAME = "curling"
 HELP = ("curling shots, class given: >= 60 drawn surfaces across the classes' friction ranges (error vs "
         "|mu - class mean|) beside the class-mean surfaces pvc_board and particleboard")
@@ -64,8 +70,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="shots of each type (slide, raise, takeout) per drawn surface (default 1)")
     parser.add_argument("--drawn-mode", choices=["arm", "block"], default="block",
                         help="delivery of the drawn-surface shots (default block)")
-    parser.add_argument("--drawn-seed", type=int, default=30_000,
-                        help="draw_unseen seed of the drawn surfaces (default 30000)")
+    parser.add_argument("--drawn-seed", type=int, default=DRAWN_SEED,
+                        help=f"draw_unseen seed of the drawn surfaces (default {DRAWN_SEED}; the family "
+                             f"{_seeds.family('bench curling, drawn').describe()})")
     parser.add_argument("--target-distance", type=float, default=0.20,
                         help="slide target from the grasp point [m] (default 0.20)")
     parser.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
@@ -331,7 +338,7 @@ def _drawn(args: argparse.Namespace, table, sheet, limits, noise, target: float)
         for ki, shot in enumerate(SHOTS):
             decision, by_plan = plans_for(cat, shot)
             for r in range(reps):
-                seed = args.seed * 1_000_003 + 500_000 + 100 * si + 10 * ki + r
+                seed = args.seed * 1_000_003 + DRAWN_NOISE.at(100 * si + 10 * ki + r, "drawn shot index")
                 for which, plan in by_plan.items():
                     rec = {"surface": surface.name, "category": cat, "mu_true": mu, "mu_minus_class_mean": d_mu,
                            "z": d_mu / table.get(cat).mu_spread,

@@ -44,14 +44,16 @@ from pathlib import Path
 
 import numpy as np
 
+from reasoning import seeds as _seeds
+
 NAME = "physics"
 HELP = "perceived friction by source (class / measured / fused / + probe / oracles) x shot on never-seen materials"
 
 #: draw_unseen seed of the evaluation materials (disjoint from the shipped model's training
 #: draws, seed 0, and from the friction map's calibration draws, seed 700001).
-EVAL_SEED = 610_000
+EVAL_SEED = _seeds.family("bench physics evaluation").lo      # 610000
 #: draw_out_of_catalog seed of the out-of-catalog evaluation materials.
-OOC_SEED = 620_000
+OOC_SEED = _seeds.family("bench physics out of catalog").lo   # 620000
 SHOTS = ("slide", "raise", "takeout")
 ROWS = ("class", "measured", "fused", "fused+probe", "oracle_class", "oracle_mu")
 ROW_LABELS = {"class": "class table (the seed's way)", "measured": "measured only", "fused": "fused",

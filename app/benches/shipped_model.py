@@ -34,14 +34,17 @@ from pathlib import Path
 
 import numpy as np
 
+from reasoning import seeds as _seeds
+
 NAME = "shipped-model"
 HELP = "retrain the shipped classifier by its recipe; accuracy vs the shipped checkpoint on unseen materials"
 
 #: The documented recipe (docs/shipped_model.md).
 RECIPE = {"takes": 2, "unseen_per_category": 24, "seed": 0, "config": "shipped"}
 #: draw_unseen seeds of the evaluation materials (training draws use RECIPE["seed"] = 0).
-EVAL_UNSEEN_SEED = 1000
-EVAL_ARM_SEED = 9001
+#: (their families in reasoning/seeds.py)
+EVAL_UNSEEN_SEED = _seeds.family("shipped-model evaluation, bulk").lo     # 1000
+EVAL_ARM_SEED = _seeds.family("shipped-model evaluation, arm").lo        # 9001
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -66,6 +66,9 @@ def _run(args: argparse.Namespace) -> int:
 
     if args.takes < 1:
         raise ConfigError(f"--takes {args.takes}; expected at least 1 take per surface")
+    if args.unseen_per_category > 0:      # training draws stay in their family (reasoning/seeds.py)
+        from reasoning.seeds import family
+        family("generated training").at(args.seed, "--seed")
     t0 = time.perf_counter()
     surfaces = generate_surfaces(args.unseen_per_category, args.seed, args.category)
     recs = generate(surfaces, args.takes, args.seed, config=bulk_config(args.press_n),
@@ -90,7 +93,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--takes", type=int, default=2, help="swipes per surface (default %(default)s)")
     p.add_argument("--unseen-per-category", type=int, default=24,
                    help="extra materials per category drawn from its prior with --seed (default %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="bulk and draw seed (default %(default)s)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="bulk and draw seed, in [0, 1000): the training draws' family of reasoning/seeds.py, "
+                        "disjoint from every evaluation and calibration draw (default %(default)s)")
     p.add_argument("--press-n", type=float, default=None,
                    help="nominal press force [N] (default: the recording policy's, 1.0 N = 39,000 XELA counts)")
     p.add_argument("--category", action="append", default=None,

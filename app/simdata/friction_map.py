@@ -30,11 +30,13 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from reasoning import seeds as _seeds
+
 __all__ = ["CALIBRATION_DRAW_SEED", "CALIBRATION_PER_CATEGORY", "PerceivedSurface", "build_friction_map",
            "calibration_surfaces", "perceive_bulk"]
 
 #: draw_unseen seed of the friction map's calibration materials (module doc).
-CALIBRATION_DRAW_SEED = 700_001
+CALIBRATION_DRAW_SEED = _seeds.family("friction-map calibration").at(1)    # 700001 (reasoning/seeds.py)
 #: Per-category calibration draws of the shipped map.
 CALIBRATION_PER_CATEGORY = 30
 

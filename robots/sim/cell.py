@@ -20,6 +20,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from reasoning.seeds import MAIN_JOB
 from robots.cell import Frame, NoiseModel, Patch, SensorStreams, ShotLog, SwipeSite, ToolGeometry
 from robots.sim.sensors import SIGNAL_MODEL_VERSION, XelaSoundTool
 
@@ -29,21 +30,24 @@ __all__ = ["MAIN_JOB_DRAW_SEED", "PATCH_STIFFNESS_RANGE_NPM", "PLACEMENT_REGION"
 
 #: draw_unseen seed offset of the main job's default surfaces: a user's surface is never in the
 #: catalog, so by default the lane is a material drawn fresh from a category's prior, with draw
-#: seeds no shipped model trained on (the shipped MTCNN: seed 0; the force network: 900001).
-MAIN_JOB_DRAW_SEED = 500_000
+#: seeds in the main job's own family (reasoning/seeds.py: [500000, 600000), so --seed is
+#: bounded to [0, 100000)), which no shipped model or calibration drew.
+MAIN_JOB_DRAW_SEED = MAIN_JOB.lo
 
 
 def draw_surface(name, seed: int):
     """The lane's surface: a `Surface` as given, a catalog name, else a never-seen material:
-    category `seed`'s rng picks, drawn by `draw_unseen(category, 1, MAIN_JOB_DRAW_SEED + seed)`."""
+    category `seed`'s rng picks, drawn by `draw_unseen(category, 1, MAIN_JOB_DRAW_SEED + seed)`;
+    `ConfigError` naming --seed unless 0 <= seed < `MAIN_JOB.size`."""
     from robots.sim import surfaces
 
     if name is not None and not isinstance(name, str):
         return name
     if name:
         return surfaces.get_surface(name)
+    draw_seed = MAIN_JOB.at(seed, "--seed")
     category = surfaces.CATEGORIES[int(np.random.default_rng(seed).integers(len(surfaces.CATEGORIES)))]
-    return surfaces.draw_unseen(category, 1, MAIN_JOB_DRAW_SEED + int(seed))[0]
+    return surfaces.draw_unseen(category, 1, draw_seed)[0]
 
 
 @dataclass
