@@ -39,12 +39,15 @@ def lane_model(mode: str = "arm"):
     return LaneModel(mode=mode)
 
 
-def run_sim_pipeline(cfg=None, *, on_stage=None, hook: Callable[[object], None] | None = None):
-    """`run_pipeline` on the simulated cell of `cfg` with the simulator as the planner's model."""
+def run_sim_pipeline(cfg=None, *, on_stage=None, hook: Callable[[object], None] | None = None,
+                     check_only: bool = False):
+    """`run_pipeline` on the simulated cell of `cfg` with the simulator as the planner's model
+    (`check_only`: its checks, nothing moved: `curlbot curl --check`)."""
     from policies.pipeline import PipelineConfig, run_pipeline
 
     cfg = cfg or PipelineConfig()
-    return run_pipeline(sim_cell_factory(cfg, hook), cfg, model=lane_model(cfg.mode), on_stage=on_stage)
+    return run_pipeline(sim_cell_factory(cfg, hook), cfg, model=lane_model(cfg.mode), on_stage=on_stage,
+                        check_only=check_only)
 
 
 def shooter(mu_true: float, setup, *, mode: str = "arm", tolerance_m: float = 0.01, record: bool = False):

@@ -264,6 +264,20 @@ class FrictionMap:
     provenance: dict
     report: dict
 
+    def met(self, name: str) -> dict[str, bool | None]:
+        """Whether the map's calibration and its probe's calibration met the material `name`
+        (`perception.provenance.met_in`): the listed calibration materials, else the recorded draw
+        seed and count per category; the probe's own list (None without one)."""
+        from perception.provenance import met_in
+
+        prov = self.provenance
+        seed, per = prov.get("calibration_draw_seed"), prov.get("per_category")
+        draws = {int(seed): int(per)} if seed is not None and per is not None else None
+        out = {"friction map": met_in(name, prov.get("calibration_materials"), draws)}
+        if self.probe:
+            out["probe calibration"] = met_in(name, self.probe.get("materials_list"))
+        return out
+
     def to_json(self) -> dict:
         return {"format": FRICTION_MAP_FORMAT, "model": self.model.to_dict(), "probe": dict(self.probe),
                 "provenance": self.provenance, "report": self.report}

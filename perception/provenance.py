@@ -37,6 +37,7 @@ __all__ = [
     "training_provenance",
     "provenance_of",
     "overlap",
+    "met_in",
     "check_signal_model",
     "refuse_overlap",
 ]
@@ -130,6 +131,20 @@ def overlap(provenance: Mapping[str, Any], items: Iterable[Recording | str]) -> 
             if n in seen:
                 hits.setdefault(n, set()).update(seen[n])
     return [{"name": n, "in": sorted(hits[n])} for n in sorted(hits)]
+
+
+def met_in(name: str, materials: Iterable[str] | None, draws: Mapping[int, int] | None = None) -> bool | None:
+    """Whether an artefact met the material `name` in its fitting or calibration: decided by
+    `materials` (its complete list) when it has one, else derived from the draws it records
+    ({draw seed: materials per category}, `draw_unseen`'s `unseen_<category>_<seed>_<i>` for
+    i < count); None when neither tells (a catalog name and no list, or no record at all)."""
+    if materials is not None:
+        return name in set(materials)
+    m = _DRAWN.match(str(name))
+    if draws and m:
+        n = draws.get(int(m.group("seed")))
+        return n is not None and int(m.group("i")) < int(n)
+    return None
 
 
 def check_signal_model(provenance: Mapping[str, Any], expected: str | int | None, where: str = "<checkpoint>",

@@ -20,6 +20,15 @@ explores the surface with Kerzel's pressure and lateral-motion HEPs (force feedb
 Kerzel's network gives the category probabilities (`policies.force_sensing`). From the
 probabilities on (physics, shot, measure) both branches run the same code below.
 
+Checked before the first motion (issue 23): the whole `PipelineConfig` by `validate_config`
+(one `ConfigError` line naming the field and its flag, the value and what is valid) before any
+stage; the classifier, the material table and (stage "cell") the friction map before anything
+moves; then stage "plan check" decides, from the cell's own limits and lane and the material
+table's whole friction range, what no surface could make feasible (`check_plans`: a slide target
+off the lane or beyond the arm's speed on every class); what needs the surface's friction is
+decided with the perceived belief before the probe slide moves a block (`probe`), and with the
+probe's belief in "physics". `curlbot curl --check` runs these checks and moves nothing.
+
 A failure raises `StageError` naming the stage; the arm is stopped and the cell closed first,
 so an error never leaves anything moving.
 """
@@ -35,13 +44,27 @@ import numpy as np
 
 from reasoning.errors import ConfigError, CurlbotError, InfeasibleShotError
 
-__all__ = ["PipelineConfig", "PipelineReport", "StageError", "STAGES", "FORCE_STAGES", "stages_for",
-           "run_pipeline"]
+__all__ = ["PipelineConfig", "PipelineReport", "StageError", "STAGES", "FORCE_STAGES", "MODES", "FIELD_FLAGS",
+           "stages_for", "validate_config", "slide_target", "check_plans", "load_classifier", "run_pipeline"]
 
-STAGES = ("cell", "locate+grasp", "swipe", "classify", "put back", "probe", "physics", "shot", "measure")
-#: The force-sensor branch: the classifier is loaded and checked first (a wrong checkpoint is
-#: refused before anything moves), then the arm explores instead of swiping with the tool.
-FORCE_STAGES = ("classifier", "cell", "explore", "classify", "probe", "physics", "shot", "measure")
+#: In the order they run. "classifier": the material table and the classifier loaded and checked
+#: (a wrong checkpoint is refused before the cell is built); "cell": built, the classifier's
+#: signal model and the friction map checked against it; "plan check": `check_plans`, before the
+#: first motion. The camera calibration (a simulated cell calibrates when none is stored) opens
+#: "locate+grasp".
+STAGES = ("classifier", "cell", "plan check", "locate+grasp", "swipe", "classify", "put back", "probe", "physics",
+          "shot", "measure")
+#: The force-sensor branch: the arm explores instead of swiping with the tool.
+FORCE_STAGES = ("classifier", "cell", "plan check", "explore", "classify", "probe", "physics", "shot", "measure")
+#: How a cell delivers a shot: "arm" (the arm carries and releases the block) or "block" (a
+#: simulated cell gives the planned release state to the block).
+MODES = ("arm", "block")
+#: The command-line flag of each `PipelineConfig` field (errors name both).
+FIELD_FLAGS = {"shot": "--shot", "sensor": "--sensor", "seed": "--seed", "mode": "--mode",
+               "target_distance_m": "--target-distance", "min_confidence": "--min-confidence",
+               "friction": "--friction", "probe": "--no-probe", "noise": "--no-noise", "refine": "--analytic",
+               "calibration_path": "--calibration", "classifier_path": "--classifier",
+               "materials_path": "--materials", "video": "--video"}
 
 
 def stages_for(sensor: str) -> tuple[str, ...]:
@@ -114,6 +137,8 @@ class PipelineReport:
     probe: dict = field(default_factory=dict)
     timings_s: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
+    #: what a check-only run (`run_pipeline(..., check_only=True)`, `curlbot curl --check`) checked
+    checks: list = field(default_factory=list)
     shot_outcome: object = field(default=None, repr=False)   # policies.curling.ShotOutcome
     frames: list = field(default_factory=list, repr=False)   # lane-camera RGB frames of the shot
     sheet: object = field(default=None, repr=False)
@@ -127,6 +152,8 @@ class PipelineReport:
         d["config"] = {k: v for k, v in vars(self.config).items() if k != "classifier"}
         d["config"]["surface"] = self.surface.get("name")
         d["success"] = self.success
+        if not d["checks"]:
+            d.pop("checks")
         return d
 
 
@@ -149,6 +176,122 @@ def _met_in_training(classifier, name: str) -> bool | None:
     if not (prov.get("fit") or prov.get("validation")):
         return None
     return bool(overlap(prov, [name]))
+
+
+def _field(name: str) -> str:
+    flag = FIELD_FLAGS.get(name)
+    return f"{flag} ({name})" if flag else name
+
+
+def _bad(name: str, value, expected: str) -> ConfigError:
+    return ConfigError(f"{_field(name)} {value!r}: expected {expected}")
+
+
+def validate_config(cfg: PipelineConfig) -> PipelineConfig:
+    """Every value of `cfg` checked before anything is built or moved; the first wrong one raises
+    `ConfigError` naming the field (and its command-line flag), the value and what is valid.
+    Files named must exist (the camera calibration may be missing: a simulated cell makes it)."""
+    import math
+
+    from policies.force_sensing import SENSORS
+    from reasoning.fusion import FRICTION_SOURCES
+    from reasoning.seeds import MAIN_JOB
+    from reasoning.shots import SHOTS
+
+    for name, options in (("shot", SHOTS), ("sensor", SENSORS), ("friction", FRICTION_SOURCES), ("mode", MODES)):
+        if getattr(cfg, name) not in options:
+            raise _bad(name, getattr(cfg, name), f"one of {', '.join(options)}")
+    for name in ("noise", "refine", "probe", "record_track", "video", "perceive_only"):
+        if not isinstance(getattr(cfg, name), bool):
+            raise _bad(name, getattr(cfg, name), "True or False")
+    seed = cfg.seed
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise _bad("seed", seed, "a non-negative integer")
+    if cfg.surface is None and int(seed) >= MAIN_JOB.size:
+        # the lane is drawn with the seed: it must stay in the main job's own draw family
+        raise _bad("seed", seed, f"an integer in [0, {MAIN_JOB.size}): without --surface the simulated lane is drawn "
+                                 f"with draw_unseen seed {MAIN_JOB.lo} + seed, the {MAIN_JOB.describe()}; other "
+                                 "draw seeds are training, calibration or evaluation materials (reasoning/seeds.py)")
+    def number(name: str) -> float:
+        v = getattr(cfg, name)
+        ok = isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) and math.isfinite(v)
+        return float(v) if ok else math.nan
+
+    if not number("target_distance_m") > 0:                  # NaN (not a finite number) fails too
+        raise _bad("target_distance_m", cfg.target_distance_m, "a finite distance > 0 m")
+    if not 0.0 <= number("min_confidence") <= 1.0:
+        raise _bad("min_confidence", cfg.min_confidence, "a probability in [0, 1]")
+    if isinstance(cfg.max_swipes, bool) or not isinstance(cfg.max_swipes, int) or cfg.max_swipes < 1:
+        raise _bad("max_swipes", cfg.max_swipes, "an integer >= 1")
+    needs_map = cfg.friction != "class" or cfg.probe
+    for name, used in (("classifier_path", cfg.classifier is None), ("materials_path", True),
+                       ("friction_map_path", needs_map and not cfg.perceive_only)):
+        path = getattr(cfg, name)
+        if path is not None and used and not Path(path).is_file():
+            raise _bad(name, str(path), "an existing file" + ("" if Path(path).exists() else " (no such file)"))
+    if cfg.calibration_path is not None and Path(cfg.calibration_path).is_dir():
+        raise _bad("calibration_path", str(cfg.calibration_path), "a file (it is a directory)")
+    if cfg.classifier is not None and not (hasattr(cfg.classifier, "predict_proba") and hasattr(cfg.classifier, "classes")):
+        raise _bad("classifier", type(cfg.classifier).__name__, "a loaded classifier (predict_proba, classes)")
+    return cfg
+
+
+def load_classifier(cfg: PipelineConfig):
+    """(material table, classifier, where it came from) for `cfg`'s sensor: the classifier's kind
+    checked against the sensor (an MTCNN for "xela", a Kerzel network for "force") and its classes
+    against the table's, before any cell is built."""
+    from reasoning.properties import load_table
+    from perception.shipped import load_default_classifier
+    from policies.force_sensing import (DEFAULT_FORCE_CHECKPOINT, check_classifier_for, checkpoint_kind,
+                                        load_force_classifier)
+
+    table = load_table(cfg.materials_path)
+    if cfg.classifier is not None:
+        clf, where = cfg.classifier, "(given object)"
+        check_classifier_for(cfg.sensor, "kerzel" if hasattr(clf, "scaler") else "mtcnn", where, clf.modalities)
+    elif cfg.sensor == "force":
+        where = str(cfg.classifier_path or DEFAULT_FORCE_CHECKPOINT)
+        clf = load_force_classifier(cfg.classifier_path, classes=table.names)
+    else:
+        where = classifier_path_of(cfg)
+        if cfg.classifier_path:
+            kind, head = checkpoint_kind(cfg.classifier_path)
+            check_classifier_for("xela", kind, where, head["modalities"])
+        clf = load_default_classifier(cfg.classifier_path)
+    unknown = sorted(set(clf.classes) - set(table.names))
+    if unknown:
+        raise ConfigError(f"classifier {where} predicts {unknown}; the physics ({cfg.materials_path or 'reasoning/materials.toml'}) "
+                          f"knows {sorted(table.names)}")
+    return table, clf, where
+
+
+def slide_target(sheet, distance_m: float) -> float:
+    """The slide's target on `sheet` [m], `distance_m` beyond the grasp point; `ConfigError`
+    naming --target-distance when the block could not stop there on this lane."""
+    try:
+        return sheet.check_target(sheet.start_m + float(distance_m))
+    except ConfigError as exc:
+        room = sheet.lane_end_m - sheet.block_size_m / 2 - sheet.start_m
+        raise _bad("target_distance_m", distance_m, f"0 < d <= {room:.3f} m from the grasp point ({exc})") from None
+
+
+def check_plans(setup, cfg: PipelineConfig, table, belief=None, when: str = "before the first motion") -> object:
+    """The shot of `cfg` decided on `belief` (default: the material table's whole friction range,
+    every class alike) with the cell's limits and lane (`setup`, `policies.curling.ShotSetup`),
+    the analytic release only: a slide target off the lane is a `ConfigError` naming
+    --target-distance, a shot no release within the arm's limits can make on this belief an
+    `InfeasibleShotError` naming the binding limit and `when` it was refused. Returns the decision."""
+    from policies.curling import plan_shot
+    from reasoning.decision import mixture_belief
+
+    target = slide_target(setup.sheet, cfg.target_distance_m) if cfg.shot == "slide" else None
+    if belief is None:
+        belief = mixture_belief({c: 1.0 for c in table.names}, table)
+    try:
+        decision, _, _ = plan_shot(setup, cfg.shot, belief, target_m=target)
+    except InfeasibleShotError as exc:
+        raise InfeasibleShotError(f"{exc}; refused {when}") from exc
+    return decision
 
 
 class _Stages:
@@ -221,41 +364,20 @@ def _open_cell(cell, state: dict):
     return built
 
 
-def _perceive_xela(cell_or_factory, cfg: PipelineConfig, report: PipelineReport, stage: _Stages, state: dict
-                   ) -> tuple[list, np.ndarray]:
+def _perceive_xela(cell, cfg: PipelineConfig, report: PipelineReport, stage: _Stages, state: dict,
+                   classifier, where: str) -> tuple[list, np.ndarray]:
     """Camera -> grasp the XELA-Sound tool -> swipe(s) -> MTCNN -> put the tool back."""
     from perception.friction import log_friction_ratio
-    from perception.shipped import load_default_classifier
-    from policies.force_sensing import check_classifier_for, checkpoint_kind
     from policies.locate import ensure_calibration, grasp_in_cell, place_tool
     from policies.record import RecordConfig, record_swipe
 
     notes = report.notes
 
-    def build_cell():
-        cell = _open_cell(cell_or_factory, state)
-        ensure_calibration(cell, notes, cfg.calibration_path)
-        return cell
+    def locate_and_grasp():
+        ensure_calibration(cell, notes, cfg.calibration_path)     # a simulated cell calibrates if none is stored
+        return grasp_in_cell(cell)
 
-    def check_kind():
-        """A Kerzel checkpoint given to this branch is a mismatch: said plainly, before anything moves."""
-        if cfg.classifier is not None:
-            kind, where, mods = ("kerzel" if hasattr(cfg.classifier, "scaler") else "mtcnn", "(given object)",
-                                 cfg.classifier.modalities)
-        else:
-            kind, head = checkpoint_kind(cfg.classifier_path)
-            where, mods = str(cfg.classifier_path), head["modalities"]
-        check_classifier_for("xela", kind, where, mods)
-
-    if cfg.classifier is not None or cfg.classifier_path:
-        stage("classifier", check_kind)
-    cell = stage("cell", build_cell)
-    # the classifier is loaded and checked against the cell's signal model before anything moves
-    classifier = stage("classify", lambda: _same_signal_model(
-        cfg.classifier if cfg.classifier is not None else load_default_classifier(cfg.classifier_path),
-        cell.signal_model, "curlbot train --data D --config shipped (docs/shipped_model.md)",
-        "(given object)" if cfg.classifier is not None else str(classifier_path_of(cfg))))
-    grasp = stage("locate+grasp", lambda: grasp_in_cell(cell))
+    grasp = stage("locate+grasp", locate_and_grasp)
     rec_cfg = RecordConfig(modalities=tuple(classifier.modalities))
     site0 = cell.swipe_site()
     swipes: list[dict] = []
@@ -285,7 +407,7 @@ def _perceive_xela(cell_or_factory, cfg: PipelineConfig, report: PipelineReport,
         "classifier": "mtcnn",
         "predicted": classes[top], "probability": float(probs[top]),
         "probabilities": {c: float(v) for c, v in zip(classes, probs)}, "swipes": swipes,
-        "model": "(given object)" if cfg.classifier is not None else str(classifier_path_of(cfg)),
+        "model": where,
         # the swipes the classification used: their mean log friction ratio feeds the friction map
         "log_friction_ratio": log_friction_ratio(recordings[:len(probs_all)]),
     }
@@ -294,40 +416,14 @@ def _perceive_xela(cell_or_factory, cfg: PipelineConfig, report: PipelineReport,
     return classes, probs
 
 
-def _perceive_force(cell_or_factory, cfg: PipelineConfig, report: PipelineReport, stage: _Stages, state: dict
-                    ) -> tuple[object, list, np.ndarray]:
-    """Force sensor only (seed 000): material table and Kerzel network loaded and checked ->
-    cell with the sensor mounted -> pressure + lateral HEPs on the lane's surface -> class
-    probabilities. No tool, no camera. Returns (table, classes, probabilities)."""
-    from reasoning.properties import load_table
-    from policies.force_sensing import (DEFAULT_FORCE_CHECKPOINT, SENSOR_HELP, check_classifier_for,
-                                        check_exploration, explore_cell, load_force_classifier)
+def _perceive_force(cell, cfg: PipelineConfig, report: PipelineReport, stage: _Stages, state: dict,
+                    classifier, where: str) -> tuple[list, np.ndarray]:
+    """Force sensor only (seed 000): the pressure + lateral HEPs on the lane's surface with the
+    force sensor the "cell" stage mounted -> Kerzel's network -> class probabilities. No tool, no
+    camera. Returns (classes, probabilities)."""
+    from policies.force_sensing import SENSOR_HELP, check_exploration, explore_cell
 
     notes = report.notes
-    retrain = "curlbot train-force --seed 0 (docs/kerzel.md)"
-
-    def load():
-        table = load_table(cfg.materials_path)
-        if cfg.classifier is not None:
-            clf = cfg.classifier
-            check_classifier_for("force", "kerzel" if hasattr(clf, "scaler") else "mtcnn", "(given object)",
-                                 clf.modalities)
-            unknown = sorted(set(clf.classes) - set(table.names))
-            if unknown:
-                raise ConfigError(f"the given classifier predicts {unknown}; the physics knows {sorted(table.names)}")
-            return table, clf, "(given object)"
-        return (table, load_force_classifier(cfg.classifier_path, classes=table.names),
-                str(cfg.classifier_path or DEFAULT_FORCE_CHECKPOINT))
-
-    table, classifier, where = stage("classifier", load)
-
-    def build_cell():
-        cell = _open_cell(cell_or_factory, state)
-        _same_signal_model(classifier, cell.signal_model, retrain, where)   # before anything moves
-        state["probe"] = cell.mount_force_probe()       # with the probe's own HEP settings
-        return cell
-
-    cell = stage("cell", build_cell)
     explorations: list[dict] = []
 
     def sense(k: int):
@@ -353,37 +449,61 @@ def _perceive_force(cell_or_factory, cfg: PipelineConfig, report: PipelineReport
         "probabilities": {c: float(v) for c, v in zip(classes, probs)}, "explorations": explorations,
         "model": where,
     }
-    return table, classes, probs
+    return classes, probs
 
 
-def _material_in_training(classifier, sensor: str, name: str) -> bool | None:
-    """Whether the surface `name` (simulator truth: for the report only) is among the classifier's
-    fitting or validation materials; None when the checkpoint does not say."""
-    if sensor == "force":
-        from policies.force_sensing import trained_materials
+def training_encounters(name: str, classifier, sensor: str, friction_map=None, probed: bool = False
+                        ) -> dict[str, bool | None]:
+    """Whether each artefact the job used met the material `name` (simulator truth: for the
+    report only) while it was fitted or calibrated: the classifier (the MTCNN's provenance, the
+    force network's trained materials and draw seed), the friction map (its calibration
+    materials, else its recorded draw seed) and, when the probe ran, the probe's calibration.
+    None for an artefact whose record does not say."""
+    from perception.provenance import met_in
 
-        seen = trained_materials(classifier)
-        return (name in seen) if seen else None
-    return _met_in_training(classifier, name)
+    out: dict[str, bool | None] = {}
+    if classifier is not None:
+        if sensor == "force":
+            from policies.force_sensing import trained_materials
+
+            inner = _innermost(classifier)
+            fp = (getattr(inner, "info", None) or {}).get("force_pipeline", {})
+            draws = ({int(fp["draw_seed"]): int(fp["draw_per_category"])}
+                     if isinstance(fp.get("draw_seed"), int) and isinstance(fp.get("draw_per_category"), int) else None)
+            out["force network"] = met_in(name, trained_materials(classifier) or None, draws)
+        else:
+            out["classifier"] = _met_in_training(classifier, name)
+    if friction_map is not None:
+        met = friction_map.met(name)
+        out["friction map"] = met["friction map"]
+        if probed:
+            out["probe calibration"] = met.get("probe calibration")
+    return out
+
+
+def _any_met(encounters: dict) -> bool | None:
+    """True when any artefact met the material, False when every one says it did not, else None."""
+    vals = list(encounters.values())
+    if any(v is True for v in vals):
+        return True
+    return False if vals and all(v is False for v in vals) else None
 
 
 def run_pipeline(cell, config: PipelineConfig | None = None, *, model=None,
-                 on_stage: Callable[[str, str], None] | None = None) -> PipelineReport:
+                 on_stage: Callable[[str, str], None] | None = None, check_only: bool = False) -> PipelineReport:
     """Run the main job on `cell` (a `robots.cell.Cell`, or a factory returning one: then its
     building is stage "cell" and its errors are named so); see the module docstring.
 
     model: the lane model of the planner's rollouts (`robots.sim.lane.LaneModel`; None: the
     analytic release is shot, said in the notes when `config.refine` asked for more).
     `on_stage(name, "start"|"done")` reports progress. The cell is closed (arm stopped first) at
-    the end and on any error.
+    the end and on any error. `check_only`: the stages that move nothing (classifier, cell, plan
+    check) and the camera calibration's store read, what each checked in `report.checks`; then stop.
     """
-    from policies.force_sensing import SENSORS
-    from reasoning.properties import load_table
-
     cfg = config or PipelineConfig()
     report = PipelineReport(config=cfg)
-    notes = report.notes
     state: dict = {}
+    factory = cell
 
     def cleanup() -> None:
         c = state.pop("cell", None)
@@ -395,29 +515,97 @@ def run_pipeline(cell, config: PipelineConfig | None = None, *, model=None,
             pass
         c.close()
 
+    validate_config(cfg)                 # every value, before anything is built or moved
     stage = _Stages(report, on_stage, cleanup)
-    if cfg.sensor not in SENSORS:
-        raise StageError(stages_for(cfg.sensor)[0], ConfigError(
-            f"sensor {cfg.sensor!r}; expected one of {list(SENSORS)}"))
     try:
+        table, classifier, where = stage("classifier", lambda: load_classifier(cfg))
+        state["classifier"] = classifier
+        cell = stage("cell", lambda: _build_cell(factory, cfg, classifier, where, state))
+        if not cfg.perceive_only:
+            from policies.curling import ShotSetup
+
+            decision = stage("plan check", lambda: check_plans(ShotSetup.from_cell(cell, table), cfg, table))
+        if check_only:
+            _record_checks(report, cfg, cell, table, classifier, where, state,
+                           None if cfg.perceive_only else decision)
+            return report
         if cfg.sensor == "force":
-            table, classes, probs = _perceive_force(cell, cfg, report, stage, state)
+            classes, probs = _perceive_force(cell, cfg, report, stage, state, classifier, where)
         else:
-            table = stage("cell", lambda: load_table(cfg.materials_path))
-            classes, probs = _perceive_xela(cell, cfg, report, stage, state)
-        cell = state["cell"]
+            classes, probs = _perceive_xela(cell, cfg, report, stage, state, classifier, where)
         if cfg.perceive_only:
             _report_truth(report, cell, state, cfg)
             return report
-        _shoot_and_measure(cell, cfg, report, stage, table, classes, probs, model)
+        _shoot_and_measure(cell, cfg, report, stage, table, classes, probs, model, state)
         _report_truth(report, cell, state, cfg)
         return report
     finally:
         cleanup()
 
 
+def _record_checks(report: PipelineReport, cfg: PipelineConfig, cell, table, classifier, where: str, state: dict,
+                   decision) -> None:
+    """What a check-only run checked, one line each, into `report.checks` (nothing moved)."""
+    from perception.provenance import provenance_of
+    from reasoning.seeds import MAIN_JOB
+
+    c = report.checks
+    lane = (f"the lane drawn with draw_unseen seed {MAIN_JOB.lo + int(cfg.seed)}, {MAIN_JOB.describe()}"
+            if cfg.surface is None else f"the lane's surface given ({getattr(cfg.surface, 'name', cfg.surface)})")
+    c.append(f"configuration: shot {cfg.shot}, sensor {cfg.sensor}, friction {cfg.friction}, probe "
+             f"{'on' if cfg.probe else 'off'}, mode {cfg.mode}, seed {cfg.seed} ({lane}), min confidence "
+             f"{cfg.min_confidence}, up to {cfg.max_swipes} swipe(s): valid")
+    c.append(f"material table {cfg.materials_path or 'reasoning/materials.toml'}: {len(table.names)} classes")
+    c.append(f"classifier {where}: {'Kerzel network' if cfg.sensor == 'force' else 'MTCNN'} for sensor {cfg.sensor}, "
+             f"signal model {provenance_of(_innermost(classifier)).get('signal_model')} = the cell's "
+             f"{cell.signal_model}, its classes known to the table")
+    fmap = state.get("fmap")
+    if fmap is not None:
+        c.append(f"friction map {cfg.friction_map_path or 'perception/weights/friction_map.json'}: signal model "
+                 f"{fmap.provenance.get('signal_model')} = the cell's"
+                 + (", with a probe calibration" if fmap.probe else ", NO probe calibration"))
+    else:
+        c.append("friction map: not used (--friction class --no-probe)")
+    if cfg.sensor == "xela":
+        from perception.camera import CalibrationError, CameraCalibration
+        from policies.locate import nominal_intrinsics
+
+        path = Path(cfg.calibration_path or cell.calibration_path)
+        try:
+            CameraCalibration.load(path, expect=nominal_intrinsics(cell))
+            c.append(f"camera calibration {path}: read, matches the camera")
+        except CalibrationError as exc:
+            can = getattr(cell, "can_self_calibrate", True)
+            c.append(f"camera calibration {path}: {exc}; " + ("the simulated cell calibrates on the first run"
+                                                                if can else "calibrate it first (curlbot calibrate)"))
+            if not can:
+                raise
+    if decision is not None:
+        target = f" to {decision.plan.target_m:.3f} m" if cfg.shot == "slide" else ""
+        c.append(f"plan: {cfg.shot}{target} on the table's whole friction range (every class alike) within the "
+                 f"cell's limits: feasible, release {decision.plan.v_r_mps:.3f} m/s, P(success) "
+                 f"{decision.p_success:.2f}; what depends on the surface's friction is decided after the swipe, "
+                 "before the probe slide moves a block")
+
+
+def _build_cell(cell_or_factory, cfg: PipelineConfig, classifier, where: str, state: dict):
+    """The cell, built; the classifier checked against its signal model, the friction map (when
+    the job uses it) loaded for it, the force sensor mounted (sensor "force"): nothing moves."""
+    cell = _open_cell(cell_or_factory, state)
+    retrain = ("curlbot train-force --seed 0 (docs/kerzel.md)" if cfg.sensor == "force"
+               else "curlbot train --data D --config shipped (docs/shipped_model.md)")
+    _same_signal_model(classifier, cell.signal_model, retrain, where)
+    if (cfg.friction != "class" or cfg.probe) and not cfg.perceive_only:
+        from perception.friction import FrictionMap
+
+        state["fmap"] = FrictionMap.load(cfg.friction_map_path, signal_model=cell.signal_model)
+    if cfg.sensor == "force":
+        state["probe"] = cell.mount_force_probe()       # with the probe's own HEP settings
+    return cell
+
+
 def _shoot_and_measure(cell, cfg: PipelineConfig, report: PipelineReport, stage: _Stages, table, classes,
-                       probs, model) -> None:
+                       probs, model, state: dict) -> None:
     """Perceived friction -> probe -> plan -> shot -> the lane camera's measurement."""
     from policies.curling import ShotSetup, plan_shot
     from policies.outcome import BlockNotSeen, observe_shot
@@ -434,12 +622,9 @@ def _shoot_and_measure(cell, cfg: PipelineConfig, report: PipelineReport, stage:
     # probabilities and the swipes' friction ratio through the friction map, `--friction`), then
     # a probe slide of block a measured by the lane camera.
     def perceive_friction():
-        from perception.friction import FrictionMap
         from policies.perceived import pipeline_friction
 
-        fmap = None
-        if cfg.friction != "class" or cfg.probe:
-            fmap = FrictionMap.load(cfg.friction_map_path, signal_model=cell.signal_model)
+        fmap = state.get("fmap")             # loaded and checked in stage "cell"
         pf = pipeline_friction(cfg.friction, classes, probs, report.perception.get("log_friction_ratio"),
                                sensor=cfg.sensor, table=table, friction_map=fmap, notes=notes)
         return pf, fmap
@@ -454,6 +639,10 @@ def _shoot_and_measure(cell, cfg: PipelineConfig, report: PipelineReport, stage:
             from policies.probe import probe_slide
 
             pf, fmap = perceive_friction()
+            # what the perceived belief already rules out is refused before the probe moves a block
+            check_plans(setup, cfg, table, belief=pf.belief, when="before the probe slide moved a block (on the "
+                        "perceived friction)")
+            state["probed"] = True
             after, res = probe_slide(pf, shoot, setup=setup, seed=cfg.seed * 1009 + 7,
                                      calibration=fmap.probe if fmap else None)
             report.probe = res.as_dict()
@@ -518,8 +707,10 @@ def _report_truth(report: PipelineReport, cell, state: dict, cfg: PipelineConfig
     report.surface = dict(surface)
     if surface and report.perception:
         report.perception["correct"] = report.perception["predicted"] == surface.get("category")
-        report.perception["material_in_training"] = _material_in_training(
-            state.get("classifier"), cfg.sensor, surface.get("name"))
+        met = training_encounters(surface.get("name"), state.get("classifier"), cfg.sensor, state.get("fmap"),
+                                  probed=bool(state.get("probed")))
+        report.perception["material_in_training"] = _any_met(met)
+        report.perception["met_in_training_by"] = met
     shots = truth.get("shots") or []
     if not shots or not report.outcome:
         return

@@ -37,6 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
+from reasoning import seeds as _seeds
+
 NAME = "pipeline"
 HELP = "the main job end to end on never-seen surfaces (headline) and trained ones (apart): success, error, accuracy"
 
@@ -49,10 +51,10 @@ TRAINED_OFFSET = 50_000
 #: Default base seed: no other bench or training run draws materials with seeds in
 #: 20000..270000 (training: 0 for the shipped MTCNN, 900001 for the force network; the
 #: shipped-model bench evaluates on 1000 and 9001).
-DEFAULT_SEED = 20_000
+DEFAULT_SEED = _seeds.family("bench pipeline, slide").lo     # 20000 (reasoning/seeds.py)
 #: The shipped MTCNN's documented training draws (docs/shipped_model.md: `curlbot generate
 #: --unseen-per-category 24 --seed 0`), the fallback when a checkpoint does not list its materials.
-SHIPPED_TRAIN_DRAW_SEED = 0
+SHIPPED_TRAIN_DRAW_SEED = _seeds.family("generated training").lo   # 0
 SHIPPED_TRAIN_DRAWS_PER_CATEGORY = 24
 KINDS = ("never_seen", "trained")
 #: Code whose change changes a trial's result: a stored trial made by other code is rerun.
@@ -173,12 +175,14 @@ def _unwrap(classifier):
     return classifier
 
 
-def training_materials(classifier, sensor: str = "xela") -> TrainingMaterials:
+def training_materials(classifier, sensor: str = "xela", friction_map=None, probe: bool = False) -> TrainingMaterials:
     """The materials `classifier` was trained and validated on, from (in this order of trust)
     its `provenance` (`perception.provenance`: fit and validation materials), the lists its
     checkpoint carries (`info`: fit/val materials of the MTCNN trainer, `force_pipeline.trained_materials` of the force network), else the
     documented recipe (docs/shipped_model.md, docs/kerzel.md). Draw seeds are read from the
-    drawn materials' names (`unseen_<category>_<seed>_<i>`) as well."""
+    drawn materials' names (`unseen_<category>_<seed>_<i>`) as well. With the `friction_map` the
+    job uses (`perception.friction.FrictionMap`): its calibration materials (else its recorded
+    draw seed) and, with `probe`, its probe calibration's materials are training material too."""
     from robots.sim import surfaces
 
     clf = _unwrap(classifier)
@@ -216,6 +220,15 @@ def training_materials(classifier, sensor: str = "xela") -> TrainingMaterials:
             names.update(d.name for c in surfaces.CATEGORIES
                          for d in surfaces.draw_unseen(c, SHIPPED_TRAIN_DRAWS_PER_CATEGORY, SHIPPED_TRAIN_DRAW_SEED))
             sources.append("the shipped model's documented recipe (catalog + draw_unseen(category, 24, seed=0))")
+    if friction_map is not None:
+        prov = friction_map.provenance
+        listed = list(prov.get("calibration_materials") or [])
+        if probe:
+            listed += list(friction_map.probe.get("materials_list") or [])
+        names.update(listed)
+        if not prov.get("calibration_materials") and prov.get("calibration_draw_seed") is not None:
+            seeds.add(int(prov["calibration_draw_seed"]))
+        sources.append("the friction map's calibration" + (" and its probe's" if probe else ""))
     for n in names:
         m = _DRAWN_NAME.match(n)
         if m:
@@ -370,7 +383,11 @@ def run(args: argparse.Namespace) -> dict:
     meta: dict = {}
     for sensor in sensors:
         classifier = _classifier(sensor)
-        trained = training_materials(classifier, sensor)
+        fmap = None
+        if args.friction != "class" or not args.no_probe:
+            from perception.friction import FrictionMap
+            fmap = FrictionMap.load()
+        trained = training_materials(classifier, sensor, fmap, probe=not args.no_probe)
         fp = {**fingerprint(sensor), "friction": args.friction, "probe": not args.no_probe}
         records: dict[tuple, list] = {}
         excluded: dict[tuple, list] = {}

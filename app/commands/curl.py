@@ -14,6 +14,13 @@ HEPs (force feedback) and Kerzel's network (perception/weights/kerzel_sim_force.
 
 With --material CLASS the perception stages are skipped and that class is used as given.
 Outputs: the report (--json for machines) and a top-view PNG of the shot (--plot).
+
+--check validates everything and moves nothing: every value (one line naming the flag, the value
+and what is valid), the files, the classifier against the sensor, the material table and the
+cell's signal model, the friction map, the camera calibration's store, and the shot on the
+table's whole friction range within the cell's limits; it prints what it checked and exits 0,
+or 2 with the reason. With --robot ur5 it neither connects to nor moves the arm: the real job's
+preflight (app/commands/real_job.py) and its plan on the class prior, from the cell file.
 """
 
 from __future__ import annotations
@@ -85,6 +92,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                       help="the real cell's configuration (default: policies/configs/real_ur5.toml, "
                            "the documented template)")
     real.add_argument("--camera", type=int, metavar="N", help="OpenCV camera index (default: the cell file's)")
+    parser.add_argument("--check", action="store_true",
+                        help="validate the configuration, files, classifier / friction map / cell compatibility "
+                             "and the plans that can be checked; move nothing (with --robot ur5: no connection)")
     real.add_argument("--dry-run", action="store_true",
                       help="connect, read the arm's state, check and print every planned motion; move nothing")
     real.add_argument("--yes", action="store_true",
@@ -119,6 +129,8 @@ def run(args: argparse.Namespace) -> int:
         raise CurlbotError("--sensor force with --robot ur5: the real force-only cell (an OptoForce driver "
                            "and its flange mount) is not integrated; nothing was sent to the robot. Run "
                            "--sensor force in simulation (--robot sim)")
+    if getattr(args, "check", False):
+        return run_check(args)
     if args.robot == "ur5":
         from app.commands.real_job import run_real
         return run_real(args)
@@ -127,34 +139,90 @@ def run(args: argparse.Namespace) -> int:
     return run_given_class(args)
 
 
-def run_main_job(args: argparse.Namespace) -> int:
-    """The perception-driven pipeline (`policies.pipeline`)."""
+def pipeline_config(args: argparse.Namespace):
+    """The `PipelineConfig` of `curlbot curl`'s flags (the simulated main job's)."""
+    from policies.pipeline import PipelineConfig
+
+    return PipelineConfig(shot=args.shot, sensor=args.sensor, surface=args.surface, seed=args.seed,
+                          noise=not args.no_noise, refine=not args.analytic, mode=args.mode,
+                          target_distance_m=args.target_distance, min_confidence=args.min_confidence,
+                          calibration_path=args.calibration, classifier_path=args.classifier,
+                          materials_path=args.materials, video=bool(args.video),
+                          friction=args.friction, probe=not args.no_probe)
+
+
+def stage_printer(sensor: str, t0: float):
+    """`on_stage` printing each stage as it starts, numbered in the order they run ("(again)" for
+    a second swipe or classification)."""
     import sys
     import time
-    from pathlib import Path
 
-    from app.simjob import run_sim_pipeline
-    from policies.pipeline import PipelineConfig, stages_for
-
-    cfg = PipelineConfig(shot=args.shot, sensor=args.sensor, surface=args.surface, seed=args.seed,
-                         noise=not args.no_noise, refine=not args.analytic, mode=args.mode,
-                         target_distance_m=args.target_distance, min_confidence=args.min_confidence,
-                         calibration_path=args.calibration, classifier_path=args.classifier,
-                         materials_path=args.materials, video=bool(args.video),
-                         friction=args.friction, probe=not args.no_probe)
-    t0 = time.perf_counter()
+    from policies.pipeline import stages_for
 
     started: set[str] = set()
-    STAGES = stages_for(args.sensor)
+    stages = stages_for(sensor)
 
     def progress(name: str, what: str) -> None:
         if what == "start":
             again = " (again)" if name in started else ""
             started.add(name)
-            where = f"stage {STAGES.index(name) + 1}/{len(STAGES)}" if name in STAGES else "check"
-            print(f"[{time.perf_counter() - t0:5.1f} s] {where}: {name}{again}", file=sys.stderr, flush=True)
+            print(f"[{time.perf_counter() - t0:5.1f} s] stage {stages.index(name) + 1}/{len(stages)}: "
+                  f"{name}{again}", file=sys.stderr, flush=True)
 
-    report = run_sim_pipeline(cfg, on_stage=progress)
+    return progress
+
+
+def run_check(args: argparse.Namespace) -> int:
+    """`--check`: every check that moves nothing (module docstring); prints what was checked."""
+    import time
+
+    if args.robot == "ur5":
+        from app.commands.real_job import check_real
+
+        lines = check_real(args)
+    elif args.material is not None:
+        lines = _check_given_class(args)[0]
+    else:
+        from app.simjob import run_sim_pipeline
+
+        report = run_sim_pipeline(pipeline_config(args), on_stage=stage_printer(args.sensor, time.perf_counter()),
+                                  check_only=True)
+        lines = report.checks
+    lines = [*lines, "nothing moved"]
+    if args.json:
+        print(json.dumps({"check": "ok", "checked": lines}, indent=2))
+    else:
+        for line in lines:
+            print(f"check: {line}")
+    return 0
+
+
+def _check_given_class(args: argparse.Namespace):
+    """With --material CLASS: the values, the class and its shot on this lane checked; (what was
+    checked, one line each; then `_given_class_plan`'s setup, belief and target)."""
+    from dataclasses import replace
+
+    from policies.pipeline import check_plans, validate_config
+
+    cfg = validate_config(replace(pipeline_config(args), surface=args.surface or args.material,
+                                  friction="class", probe=False))
+    setup, belief, target = _given_class_plan(args)
+    d = check_plans(setup, cfg, None, belief=belief)
+    return [f"configuration: shot {cfg.shot}, material {args.material} (given), mode {cfg.mode}, seed {cfg.seed}: valid",
+            f"plan: {cfg.shot} on {args.material}'s friction within the arm's limits: feasible, release "
+            f"{d.plan.v_r_mps:.3f} m/s, P(success) {d.p_success:.2f}"], setup, belief, target
+
+
+def run_main_job(args: argparse.Namespace) -> int:
+    """The perception-driven pipeline (`policies.pipeline`)."""
+    import time
+    from pathlib import Path
+
+    from app.simjob import run_sim_pipeline
+
+    cfg = pipeline_config(args)
+    t0 = time.perf_counter()
+    report = run_sim_pipeline(cfg, on_stage=stage_printer(args.sensor, t0))
     d = report.as_dict()
     d["wall_s"] = round(time.perf_counter() - t0, 2)
     plot = args.plot if args.plot is not None else f"out/curl_{args.shot}_seed{args.seed}.png"
@@ -173,11 +241,20 @@ def run_main_job(args: argparse.Namespace) -> int:
     return 0
 
 
+def training_phrase(seen: bool | None, by: dict) -> str:
+    """What the report says of the lane's material against the artefacts the job used
+    (`policies.pipeline.training_encounters`)."""
+    if seen is True:
+        return "met in training by the " + ", the ".join(k for k, v in by.items() if v)
+    if seen is False:
+        return "never seen in training (" + ", ".join(by) + ")"
+    unknown = [k for k, v in by.items() if v is None]
+    return "training materials unknown" + (f" (not recorded by the {', the '.join(unknown)})" if unknown else "")
+
+
 def _print_main(d: dict) -> None:
     s, pr, ph, pl, o, t = d["surface"], d["perception"], d["physics"], d["plan"], d["outcome"], d["truth"]
-    seen = pr.get("material_in_training")
-    met = {True: "a material the classifier was trained on", False: "never seen in training",
-           None: "training materials unknown"}[seen]
+    met = training_phrase(pr.get("material_in_training"), pr.get("met_in_training_by") or {})
     print(f"surface (simulation truth): {s['name']} ({s['category']}, mu {s['mu_true']:.3f}; {met})")
     if pr.get("sensor") == "force":
         how = f"{len(pr['explorations'])} pressure + lateral exploration(s), Kerzel network"
@@ -229,28 +306,35 @@ def write_video(path: str, frames: list, fps: float = 25.0) -> str:
     return str(path)
 
 
-def run_given_class(args: argparse.Namespace) -> int:
-    """One shot with the material class given (no perception)."""
-    from app.simjob import lane_model
-    from policies.curling import ShotSetup, plan_shot
+def _given_class_plan(args: argparse.Namespace):
+    """(ShotSetup of the simulated lane, the given class's belief, the slide's target or None)."""
+    from policies.curling import ShotSetup
     from reasoning.decision import class_belief
     from reasoning.properties import load_table
     from robots.cell import NoiseModel
-    from robots.sim.lane import arm_limits_for, execute_shot, sheet_for_world
+    from robots.sim.lane import arm_limits_for, sheet_for_world
 
     table = load_table(args.materials)
-    table.get(args.material)                            # unknown class -> clear error
-    surface = pick_surface(args.surface, args.material if not args.surface else None, args.seed)
-    material = args.material
-    class_source = "given (--material)"
+    belief = class_belief(args.material, table)         # unknown class -> clear error
     noise = NoiseModel.off() if args.no_noise else NoiseModel()
     setup = ShotSetup(sheet_for_world(block_size_m=table.block.size_m), arm_limits_for(), noise,
                       table.block_alpha, table.block.mass_kg, table.block.mass_kg)
+    target = setup.sheet.start_m + args.target_distance if args.shot == "slide" else None
+    return setup, belief, target
+
+
+def run_given_class(args: argparse.Namespace) -> int:
+    """One shot with the material class given (no perception)."""
+    from app.simjob import lane_model
+    from policies.curling import plan_shot
+    from robots.sim.lane import execute_shot
+
+    _, setup, belief, target = _check_given_class(args)     # every value and the plan, before the shot
+    surface = pick_surface(args.surface, args.material if not args.surface else None, args.seed)
+    material = args.material
+    class_source = "given (--material)"
+    noise = setup.noise
     sheet, limits, alpha, m = setup.sheet, setup.limits, setup.alpha, setup.m_a_kg
-    target = sheet.start_m + args.target_distance if args.shot == "slide" else None
-    if target is not None:
-        sheet.check_target(target)
-    belief = class_belief(material, table)
     decision, plan, rollouts = plan_shot(setup, args.shot, belief, target_m=target,
                                          model=None if args.analytic else lane_model(args.mode))
     out = execute_shot(plan, surface.mu_kinetic, sheet, alpha=alpha, m_a_kg=m, m_b_kg=m,

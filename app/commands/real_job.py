@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["SavingCell", "confirm", "connect_and_check", "run_real"]
+__all__ = ["SavingCell", "check_real", "confirm", "connect_and_check", "run_real"]
 
 
 def _connect_ur5(host: str, ur5, speed_fraction: float = 1.0):
@@ -279,6 +279,50 @@ def preflight(args, cfg, classifier=None, robot=None):
     return classifier
 
 
+def _pipeline_config(args, cfg, classifier=None):
+    """The `PipelineConfig` of the real job (the cell file's calibration store; reduced speed:
+    perception only, no shot)."""
+    from policies.pipeline import PipelineConfig
+
+    return PipelineConfig(shot=args.shot, seed=args.seed, refine=not getattr(args, "analytic", False),
+                          target_distance_m=args.target_distance, min_confidence=args.min_confidence,
+                          calibration_path=str(cfg.calibration_path), classifier_path=args.classifier,
+                          materials_path=args.materials, friction=getattr(args, "friction", "fused"),
+                          probe=not getattr(args, "no_probe", False), classifier=classifier,
+                          perceive_only=bool(cfg.reduced_speed))     # set-up: up to the put back, no shot
+
+
+def check_real(args: argparse.Namespace) -> list[str]:
+    """`curlbot curl --robot ur5 --check`: what can be checked without connecting to the arm (so
+    nothing moves): the job's values (`policies.pipeline.validate_config`), the cell file, the
+    real job's `preflight` (classifier, friction map, release latency) and the shot on the class
+    prior within the cell file's limits (`_prior_release`, what the dry run prints). Returns
+    what was checked, one line each; `CurlbotError` with the reason otherwise."""
+    from policies.pipeline import validate_config
+    from reasoning.errors import CurlbotError
+
+    cfg = _load_cfg(args)
+    if getattr(args, "material", None) is not None:
+        raise CurlbotError("--material with --robot ur5: the real job always perceives the surface; drop --material")
+    pcfg = validate_config(_pipeline_config(args, cfg))
+    preflight(args, cfg)
+    lines = [f"configuration: shot {pcfg.shot}, friction {pcfg.friction}, probe {'on' if pcfg.probe else 'off'}, "
+             f"seed {pcfg.seed}: valid",
+             f"cell file {cfg.path}: read (host {cfg.host})",
+             f"preflight: classifier {args.classifier or '(shipped)'} trained on this cell's signal model \"real\""
+             + ("" if cfg.reduced_speed or (pcfg.friction == "class" and not pcfg.probe)
+                else ", a friction map fitted on it") + ", the release latency measured"]
+    if cfg.reduced_speed:
+        lines.append("reduced-speed mode: no shot to plan")
+    else:
+        v = _prior_release(args, cfg)
+        lines.append(f"plan: {args.shot} on the class prior within the cell file's limits: release at {v:.3f} m/s "
+                     "(re-planned after classifying the surface)")
+    lines.append("not checked without connecting: the arm's state, the controller's speed slider and safety "
+                 "mode, each motion's reach (curlbot curl --robot ur5 --dry-run connects and checks them)")
+    return lines
+
+
 def run_real(args: argparse.Namespace, make_robot=None, *, cell_options: dict | None = None, stdin=None,
              model=None, classifier=None) -> int:
     """`--robot ur5`: connect, check and print every planned motion; `--dry-run` stops there.
@@ -286,13 +330,15 @@ def run_real(args: argparse.Namespace, make_robot=None, *, cell_options: dict | 
     make_robot(host, ur5_config, speed_fraction), cell_options (`RealCell.connect` keywords, and
     "out": the recordings' HDF5), stdin, model (the planner's lane model; default the simulator's)
     and classifier (a loaded classifier instead of --classifier) are for tests."""
-    from policies.pipeline import PipelineConfig, StageError, run_pipeline
+    from policies.pipeline import StageError, run_pipeline
     from reasoning.errors import CurlbotError
     from robots.real.cell import RealCell
 
     cfg = _load_cfg(args)
     if getattr(args, "material", None) is not None:
         raise CurlbotError("--material with --robot ur5: the real job always perceives the surface; drop --material")
+    from policies.pipeline import validate_config
+    validate_config(_pipeline_config(args, cfg, classifier))      # every value, before connecting
     robot = connect_and_check(args, cfg, make_robot)
     if args.dry_run:
         return 0
@@ -312,12 +358,7 @@ def run_real(args: argparse.Namespace, make_robot=None, *, cell_options: dict | 
         raise
     saving = SavingCell(cell, out,
                         on_saved=lambda r: print(f"recording saved to {saving.out}", file=sys.stderr, flush=True))
-    pcfg = PipelineConfig(shot=args.shot, seed=args.seed, refine=not getattr(args, "analytic", False),
-                          target_distance_m=args.target_distance, min_confidence=args.min_confidence,
-                          calibration_path=str(cfg.calibration_path), classifier_path=args.classifier,
-                          materials_path=args.materials, friction=getattr(args, "friction", "fused"),
-                          probe=not getattr(args, "no_probe", False), classifier=classifier,
-                          perceive_only=bool(cfg.reduced_speed))     # set-up: up to the put back, no shot
+    pcfg = _pipeline_config(args, cfg, classifier)
 
     def progress(name: str, what: str) -> None:
         if what == "start":

@@ -46,9 +46,18 @@ def run(args: argparse.Namespace) -> int:
     from reasoning.errors import ConfigError
     from reasoning.properties import load_table
 
+    from policies.pipeline import PipelineConfig, slide_target, validate_config
+
     if args.shots < 1:
         raise ConfigError(f"--shots {args.shots}: at least one shot")
+    # every value checked first; the perception stages then run on the same cell the slides use:
+    # its noise (--no-noise) and delivery (--mode)
+    cfg = validate_config(PipelineConfig(shot="slide", surface=args.surface, seed=args.seed, noise=not args.no_noise,
+                                         mode=args.mode, target_distance_m=args.target_distance,
+                                         materials_path=args.materials, friction=args.friction, perceive_only=True))
     table = load_table(args.materials)
+    sheet = sheet_for_world(block_size_m=table.block.size_m)
+    target = slide_target(sheet, args.target_distance)          # on the lane, before anything runs
     surface = pick_surface(args.surface, None, args.seed)
     perceived = None
     if args.material:
@@ -58,12 +67,12 @@ def run(args: argparse.Namespace) -> int:
     else:
         from app.simjob import run_sim_pipeline
         from perception.friction import FrictionMap
+        from dataclasses import replace
+
         from policies.perceived import pipeline_friction
-        from policies.pipeline import PipelineConfig
         from robots.sim.sensors import SIGNAL_MODEL_VERSION
 
-        rep = run_sim_pipeline(PipelineConfig(shot="slide", surface=surface, seed=args.seed,
-                                              materials_path=args.materials, perceive_only=True))
+        rep = run_sim_pipeline(replace(cfg, surface=surface))
         perceived = rep.perception
         fmap = FrictionMap.load(signal_model=SIGNAL_MODEL_VERSION) if args.friction != "class" else None
         pf = pipeline_friction(args.friction, list(perceived["probabilities"]),
@@ -74,8 +83,6 @@ def run(args: argparse.Namespace) -> int:
         prior_name = (f"perceived: {perceived['predicted']} p={perceived['probability']:.2f} "
                       f"({args.friction}: {pf.used}), mu {prior.median:.3f} 90 % [{lo:.3f}, {hi:.3f}]"
                       + (" OUT OF CATALOG" if pf.out_of_catalog else ""))
-    sheet = sheet_for_world(block_size_m=table.block.size_m)
-    target = sheet.check_target(sheet.start_m + args.target_distance)
     m = table.block.mass_kg
     setup = ShotSetup(sheet, arm_limits_for(), NoiseModel.off() if args.no_noise else NoiseModel(),
                       table.block_alpha, m, m)

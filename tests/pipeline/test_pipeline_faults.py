@@ -84,13 +84,14 @@ def test_a_sensor_returning_nan_is_refused_before_classification(monkeypatch):
     assert _closed(worlds[0])
 
 
-def test_an_infeasible_shot_is_refused_in_physics_before_the_arm_moves():
-    # a slide of 1.1 m needs about 3 m/s on any catalog friction: above the arm's 1.5 m/s
+def test_an_infeasible_shot_is_refused_in_the_plan_check_before_the_arm_moves():
+    # a slide of 1.1 m needs about 1.8 m/s on the table's lowest friction: above the arm's 1.5 m/s
+    # on every class, so it is refused from the cell's limits alone (tests/pipeline/test_config_checks.py)
     _, worlds, run = _run(shot="slide", target_distance_m=1.1, surface="particleboard")
-    with pytest.raises(StageError, match="stage 'physics' failed") as exc:
+    with pytest.raises(StageError, match="stage 'plan check' failed") as exc:
         run()
     assert isinstance(exc.value.cause, InfeasibleShotError)
-    assert "speed" in str(exc.value)
+    assert "speed" in str(exc.value) and _closed(worlds[0])
 
 
 def test_low_confidence_swipes_again_and_says_so():

@@ -95,8 +95,9 @@ def test_same_seed_same_outcome(run_a, tiny):
 
 def test_the_classifier_gets_blind_recordings_from_the_arm_procedures(tiny):
     spy = Spy(KerzelClassifier.load(tiny))
+    # min_confidence 1.0 (the top of its valid range): the tiny network never reaches it, so it explores twice
     rep = run_sim_pipeline(PipelineConfig(shot="raise", sensor="force", surface="cork_board", seed=3,
-                                      classifier=spy, perceive_only=True, min_confidence=1.1, max_swipes=2))
+                                      classifier=spy, perceive_only=True, min_confidence=1.0, max_swipes=2))
     assert len(spy.seen) == 2 and rep.perception["model"] == "(given object)"
     s = S.get_surface("cork_board")
     bulk = generate([s], 8, 0, progress=False)
