@@ -30,7 +30,7 @@ from perception.recording import Recording, RecordingError
 from reasoning.errors import CurlbotError
 
 __all__ = ["friction_ratio", "log_friction_ratio", "slip_index", "CalibrationSample", "fit_friction_map",
-           "FrictionMap", "FrictionMapError", "DEFAULT_FRICTION_MAP"]
+           "FrictionMap", "FrictionMapError", "DEFAULT_FRICTION_MAP", "checkpoint_sha256"]
 
 
 def friction_ratio(recording: Recording, min_fraction: float = 0.5, min_normal_n: float = 0.1) -> float:
@@ -249,6 +249,18 @@ def fit_friction_map(samples: Sequence[CalibrationSample], categories: Sequence[
     return model, report
 
 
+def checkpoint_sha256(path: str | os.PathLike | None) -> str | None:
+    """sha256 of a classifier checkpoint (default: the shipped MTCNN); None when there is no file.
+    A friction map records the one it was calibrated with (its class temperature and threshold
+    are that classifier's)."""
+    import hashlib
+
+    from perception.shipped import DEFAULT_CHECKPOINT
+
+    p = Path(path) if path else DEFAULT_CHECKPOINT
+    return hashlib.sha256(p.read_bytes()).hexdigest() if p.is_file() else None
+
+
 @dataclass(frozen=True)
 class FrictionMap:
     """The fitted swipe friction map with its provenance (what `curlbot train-friction` writes).
@@ -277,6 +289,25 @@ class FrictionMap:
         if self.probe:
             out["probe calibration"] = met_in(name, self.probe.get("materials_list"))
         return out
+
+    def check_classifier(self, classes: Sequence[str], checkpoint: str | os.PathLike | None = None,
+                         where: str = "<classifier>") -> str | None:
+        """Whether the map reads this classifier's probabilities: `FrictionMapError` when it
+        predicts a class the map has no calibration for; a note (str) when the map was calibrated
+        on another checkpoint than `checkpoint` (its sha256; None: a loaded object, not checked),
+        else None."""
+        missing = sorted(set(classes) - set(self.model.categories))
+        if missing:
+            raise FrictionMapError(f"the friction map has no calibration for the classes {missing} that classifier "
+                                   f"{where} predicts (it knows {list(self.model.categories)}); refit it with: "
+                                   f"curlbot train-friction --classifier {where}, or plan with --friction class --no-probe")
+        want = self.provenance.get("classifier_sha256")
+        got = checkpoint_sha256(checkpoint) if checkpoint is not None else None
+        if want and got and want != got:
+            return (f"the friction map was calibrated on another classifier's probabilities (sha256 {want[:12]}, "
+                    f"{where} is {got[:12]}): its class temperature and out-of-catalog threshold are that one's; "
+                    f"refit with: curlbot train-friction --classifier {where}")
+        return None
 
     def to_json(self) -> dict:
         return {"format": FRICTION_MAP_FORMAT, "model": self.model.to_dict(), "probe": dict(self.probe),

@@ -520,7 +520,7 @@ def run_pipeline(cell, config: PipelineConfig | None = None, *, model=None,
     try:
         table, classifier, where = stage("classifier", lambda: load_classifier(cfg))
         state["classifier"] = classifier
-        cell = stage("cell", lambda: _build_cell(factory, cfg, classifier, where, state))
+        cell = stage("cell", lambda: _build_cell(factory, cfg, classifier, where, state, report.notes))
         if not cfg.perceive_only:
             from policies.curling import ShotSetup
 
@@ -561,11 +561,15 @@ def _record_checks(report: PipelineReport, cfg: PipelineConfig, cell, table, cla
              f"{cell.signal_model}, its classes known to the table")
     fmap = state.get("fmap")
     if fmap is not None:
+        other = any(n.startswith("the friction map was calibrated on another") for n in report.notes)
+        reads = ("" if cfg.sensor != "xela" else ", calibrated on ANOTHER classifier's probabilities (note below)"
+                 if other else ", its classes and calibration classifier those of this one")
         c.append(f"friction map {cfg.friction_map_path or 'perception/weights/friction_map.json'}: signal model "
                  f"{fmap.provenance.get('signal_model')} = the cell's"
-                 + (", with a probe calibration" if fmap.probe else ", NO probe calibration"))
+                 + (", with a probe calibration" if fmap.probe else ", NO probe calibration") + reads)
     else:
         c.append("friction map: not used (--friction class --no-probe)")
+    c.extend(f"note: {n}" for n in report.notes)
     if cfg.sensor == "xela":
         from perception.camera import CalibrationError, CameraCalibration
         from policies.locate import nominal_intrinsics
@@ -584,11 +588,11 @@ def _record_checks(report: PipelineReport, cfg: PipelineConfig, cell, table, cla
         target = f" to {decision.plan.target_m:.3f} m" if cfg.shot == "slide" else ""
         c.append(f"plan: {cfg.shot}{target} on the table's whole friction range (every class alike) within the "
                  f"cell's limits: feasible, release {decision.plan.v_r_mps:.3f} m/s, P(success) "
-                 f"{decision.p_success:.2f}; what depends on the surface's friction is decided after the swipe, "
+                 f"{decision.p_success:.2f}; what depends on the surface's friction is decided once it is sensed, "
                  "before the probe slide moves a block")
 
 
-def _build_cell(cell_or_factory, cfg: PipelineConfig, classifier, where: str, state: dict):
+def _build_cell(cell_or_factory, cfg: PipelineConfig, classifier, where: str, state: dict, notes: list):
     """The cell, built; the classifier checked against its signal model, the friction map (when
     the job uses it) loaded for it, the force sensor mounted (sensor "force"): nothing moves."""
     cell = _open_cell(cell_or_factory, state)
@@ -598,7 +602,11 @@ def _build_cell(cell_or_factory, cfg: PipelineConfig, classifier, where: str, st
     if (cfg.friction != "class" or cfg.probe) and not cfg.perceive_only:
         from perception.friction import FrictionMap
 
-        state["fmap"] = FrictionMap.load(cfg.friction_map_path, signal_model=cell.signal_model)
+        fmap = state["fmap"] = FrictionMap.load(cfg.friction_map_path, signal_model=cell.signal_model)
+        if cfg.sensor == "xela":        # the map reads the MTCNN's probabilities (the force branch: the class table)
+            note = fmap.check_classifier(classifier.classes, None if cfg.classifier is not None else where, where)
+            if note:
+                notes.append(note)
     if cfg.sensor == "force":
         state["probe"] = cell.mount_force_probe()       # with the probe's own HEP settings
     return cell

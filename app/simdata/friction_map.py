@@ -120,13 +120,9 @@ def perceive_bulk(surfaces: Sequence, classifier, seed: int, *, takes: int = 2, 
 
 def _sha256(path) -> str | None:
     """sha256 of the classifier checkpoint the map was calibrated with (default: the shipped one)."""
-    import hashlib
-    from pathlib import Path
+    from perception.friction import checkpoint_sha256
 
-    from perception.shipped import DEFAULT_CHECKPOINT
-
-    p = Path(path) if path else DEFAULT_CHECKPOINT
-    return hashlib.sha256(p.read_bytes()).hexdigest() if p.exists() else None
+    return checkpoint_sha256(path)
 
 
 def build_friction_map(classifier, *, per_category: int = CALIBRATION_PER_CATEGORY,

@@ -170,3 +170,19 @@ def test_slide_perceived_prior_uses_no_noise_and_mode(monkeypatch):
         main(["slide", "--surface", "pvc_board", "--no-noise", "--mode", "block", "--friction", "class"])
     assert seen[0].noise is False and seen[0].mode == "block" and seen[0].friction == "class"
     assert seen[0].perceive_only
+
+
+def test_the_friction_map_is_checked_against_the_classifier_it_reads(tmp_path):
+    from perception.friction import FrictionMap, FrictionMapError
+    from perception.shipped import DEFAULT_CHECKPOINT
+    from policies.force_sensing import DEFAULT_FORCE_CHECKPOINT
+
+    fmap = FrictionMap.load()
+    classes = list(fmap.model.categories)
+    assert fmap.check_classifier(classes, DEFAULT_CHECKPOINT) is None        # the shipped pair
+    assert fmap.check_classifier(classes, None) is None                      # a loaded object: not hashed
+    note = fmap.check_classifier(classes, DEFAULT_FORCE_CHECKPOINT, "other.pt")
+    assert note.startswith("the friction map was calibrated on another classifier's probabilities")
+    assert "curlbot train-friction --classifier other.pt" in note
+    with pytest.raises(FrictionMapError, match=r"no calibration for the classes \['plutonium'\]"):
+        fmap.check_classifier(classes + ["plutonium"], DEFAULT_CHECKPOINT, "x.pt")
