@@ -292,20 +292,21 @@ def _pipeline_config(args, cfg, classifier=None):
                           perceive_only=bool(cfg.reduced_speed))     # set-up: up to the put back, no shot
 
 
-def check_real(args: argparse.Namespace) -> list[str]:
+def check_real(args: argparse.Namespace, classifier=None) -> list[str]:
     """`curlbot curl --robot ur5 --check`: what can be checked without connecting to the arm (so
     nothing moves): the job's values (`policies.pipeline.validate_config`), the cell file, the
     real job's `preflight` (classifier, friction map, release latency) and the shot on the class
     prior within the cell file's limits (`_prior_release`, what the dry run prints). Returns
-    what was checked, one line each; `CurlbotError` with the reason otherwise."""
+    what was checked, one line each; `CurlbotError` with the reason otherwise. `classifier`: a
+    loaded one instead of --classifier (tests)."""
     from policies.pipeline import validate_config
     from reasoning.errors import CurlbotError
 
     cfg = _load_cfg(args)
     if getattr(args, "material", None) is not None:
         raise CurlbotError("--material with --robot ur5: the real job always perceives the surface; drop --material")
-    pcfg = validate_config(_pipeline_config(args, cfg))
-    preflight(args, cfg)
+    pcfg = validate_config(_pipeline_config(args, cfg, classifier))
+    preflight(args, cfg, classifier)
     lines = [f"configuration: shot {pcfg.shot}, friction {pcfg.friction}, probe {'on' if pcfg.probe else 'off'}, "
              f"seed {pcfg.seed}: valid",
              f"cell file {cfg.path}: read (host {cfg.host})",
