@@ -37,6 +37,7 @@ import numpy as np
 
 from app.argtypes import input_of, nonneg_int, output_file, positive_int
 from perception.atomic import CHECKPOINT_METADATA, TORCH_CHECKPOINT
+from reasoning import seeds as _seeds
 
 NAME = "shipped-model"
 HELP = "retrain the shipped classifier by its recipe; accuracy vs the shipped checkpoint on unseen materials"
@@ -44,8 +45,9 @@ HELP = "retrain the shipped classifier by its recipe; accuracy vs the shipped ch
 #: The documented recipe (docs/shipped_model.md).
 RECIPE = {"takes": 2, "unseen_per_category": 24, "seed": 0, "config": "shipped"}
 #: draw_unseen seeds of the evaluation materials (training draws use RECIPE["seed"] = 0).
-EVAL_UNSEEN_SEED = 1000
-EVAL_ARM_SEED = 9001
+#: (their families in reasoning/seeds.py)
+EVAL_UNSEEN_SEED = _seeds.family("shipped-model evaluation, bulk").lo     # 1000
+EVAL_ARM_SEED = _seeds.family("shipped-model evaluation, arm").lo        # 9001
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -30,11 +30,13 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from reasoning import seeds as _seeds
+
 __all__ = ["CALIBRATION_DRAW_SEED", "CALIBRATION_PER_CATEGORY", "PerceivedSurface", "build_friction_map",
            "calibration_surfaces", "perceive_bulk"]
 
 #: draw_unseen seed of the friction map's calibration materials (module doc).
-CALIBRATION_DRAW_SEED = 700_001
+CALIBRATION_DRAW_SEED = _seeds.family("friction-map calibration").at(1)    # 700001 (reasoning/seeds.py)
 #: Per-category calibration draws of the shipped map.
 CALIBRATION_PER_CATEGORY = 30
 
@@ -118,13 +120,9 @@ def perceive_bulk(surfaces: Sequence, classifier, seed: int, *, takes: int = 2, 
 
 def _sha256(path) -> str | None:
     """sha256 of the classifier checkpoint the map was calibrated with (default: the shipped one)."""
-    import hashlib
-    from pathlib import Path
+    from perception.friction import checkpoint_sha256
 
-    from perception.shipped import DEFAULT_CHECKPOINT
-
-    p = Path(path) if path else DEFAULT_CHECKPOINT
-    return hashlib.sha256(p.read_bytes()).hexdigest() if p.exists() else None
+    return checkpoint_sha256(path)
 
 
 def build_friction_map(classifier, *, per_category: int = CALIBRATION_PER_CATEGORY,

@@ -368,11 +368,7 @@ class RealCell:
         return Patch(tuple(map(float, c.patch_center_xy_m)), tuple(map(float, c.patch_size_xy_m)), float(c.surface_z_m))
 
     def sheet(self, block_size_m: float | None = None):
-        from reasoning.shots import Sheet
-        c = self.config
-        return Sheet(lane_start_m=c.lane_start_x_m, lane_end_m=c.lane_end_x_m, start_m=c.grasp_x_m,
-                     tee_m=c.tee_x_m, house_radius_m=c.house_radius_m,
-                     block_size_m=float(block_size_m if block_size_m is not None else c.block_size_m))
+        return self.config.sheet(block_size_m)
 
     def _check_latency(self, what: str) -> None:
         if not math.isfinite(self.release_latency_s):

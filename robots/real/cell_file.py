@@ -157,6 +157,14 @@ class RealCellConfig:
                              sound_offset_m=float(self.sound_offset_m), force_limit_n=float(self.force_limit_n),
                              threshold_n=float(self.contact_threshold_n))
 
+    def sheet(self, block_size_m: float | None = None):
+        """The lane as the decisions see it (`reasoning.shots.Sheet`), from the cell file alone."""
+        from reasoning.shots import Sheet
+
+        return Sheet(lane_start_m=self.lane_start_x_m, lane_end_m=self.lane_end_x_m, start_m=self.grasp_x_m,
+                     tee_m=self.tee_x_m, house_radius_m=self.house_radius_m,
+                     block_size_m=float(block_size_m if block_size_m is not None else self.block_size_m))
+
     def make_lane_view(self) -> LaneView:
         """The `LaneView` of the `[lane_view]` section (ConfigError naming what is missing)."""
         lv = self.lane_view
