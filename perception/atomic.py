@@ -151,10 +151,14 @@ def check_output_dir(path: str | os.PathLike, contents: dict[str, FileKind] | No
     return path
 
 
-def _umask() -> int:
+def _read_umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+#: read once at import: os.umask can only be read by setting it, which is not thread-safe
+_UMASK = _read_umask()
 
 
 def write_atomically(path: str | os.PathLike, write: Callable[[str], None], kind: FileKind | None = None,
@@ -171,7 +175,7 @@ def write_atomically(path: str | os.PathLike, write: Callable[[str], None], kind
                                dir=path.parent)
     os.close(fd)
     try:
-        os.chmod(tmp, 0o666 & ~_umask())          # mkstemp's 0600 would outlive the rename
+        os.chmod(tmp, 0o666 & ~_UMASK)            # mkstemp's 0600 would outlive the rename
         write(tmp)
         with open(tmp, "rb+") as fh:
             os.fsync(fh.fileno())

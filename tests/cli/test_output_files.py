@@ -365,3 +365,18 @@ def test_a_calibration_or_checkpoint_save_that_fails_mid_write_leaves_the_old_fi
     with pytest.raises(RuntimeError, match="killed mid-write"):
         _atomic_save({"x": 1}, ck)
     _assert_intact(ck, before)
+
+
+def test_an_output_gets_the_usual_permissions_not_the_temporary_files_0600(tmp_path):
+    import os
+    import stat
+
+    mask = os.umask(0o022)
+    try:
+        import importlib
+        importlib.reload(atomic)                      # the module reads the umask once, at import
+        path = atomic.write_bytes_atomically(tmp_path / "out.json", b"{}")
+    finally:
+        os.umask(mask)
+        importlib.reload(atomic)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o644
