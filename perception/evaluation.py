@@ -25,7 +25,7 @@ from tqdm import tqdm
 
 from perception.probability import expected_calibration_error
 from perception.recording import Recording
-from perception.training import Classifier, TrainConfig, compute_features, labels_of, train
+from perception.training import Classifier, TrainConfig, compute_features, labels_of, train_by_recipe
 from reasoning.errors import ConfigError, CurlbotError
 
 __all__ = [
@@ -189,7 +189,7 @@ def plot_confusion(confusion: Sequence[Sequence[int]], classes: Sequence[str], p
 
 def cross_validate(recordings: Sequence[Recording], config: TrainConfig, splits: Sequence[Split],
                    seeds: Sequence[int] = (0,), features: Sequence[dict] | None = None,
-                   progress: bool = True, check_leak: bool = True, refit: bool = False,
+                   progress: bool = True, check_leak: bool = True, refit: bool | None = None,
                    init_from: str | Path | None = None, normaliser_from: str = "pretrained") -> dict:
     """Train and test on every split for every seed; pooled metrics per seed, mean/std over seeds.
 
@@ -214,18 +214,9 @@ def cross_validate(recordings: Sequence[Recording], config: TrainConfig, splits:
     preds: dict[int, dict[int, np.ndarray]] = {s: {} for s in seeds}
     fold_log = []
     for seed, sp in bar:
-        cfg = dataclasses.replace(config, seed=int(seed))
-        clf = train(recordings, cfg, train_idx=sp.train, features=features, classes=classes, progress=False,
-                    init_from=init_from, normaliser_from=normaliser_from)
-        if refit and not clf.info.get("closed_form"):  # a classical model is already fitted on every training recording
-            best = int(clf.info["best_epoch"])
-            refit_cfg = dataclasses.replace(cfg, epochs=max(1, best), patience=None)
-            lrs = [h["lr"] for h in clf.info["history"][:best]] if all("lr" in h for h in clf.info["history"][:best]) else None
-            clf2 = train(recordings, refit_cfg, train_idx=sp.train, val_idx=[], features=features, classes=classes,
-                         progress=False, lr_by_epoch=lrs, init_from=init_from, normaliser_from=normaliser_from)
-            clf2.temperature = clf.temperature
-            clf2.info["best_epoch"], clf2.info["epochs_run"] = best, clf.info["epochs_run"]
-            clf = clf2
+        cfg = dataclasses.replace(config, seed=int(seed), refit=config.refit if refit is None else bool(refit))
+        clf = train_by_recipe(recordings, cfg, sp.train, features=features, classes=classes, progress=progress,
+                              init_from=init_from, normaliser_from=normaliser_from)
         if check_leak:
             assert_no_leak(recordings, sp, clf)
         p = clf.predict_proba_features([features[i] for i in sp.test])

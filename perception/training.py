@@ -57,6 +57,9 @@ __all__ = [
     "compute_features",
     "fit_normaliser",
     "train",
+    "train_by_recipe",
+    "recipe_seeds",
+    "describe_recipe",
     "labels_of",
 ]
 
@@ -97,6 +100,10 @@ class TrainConfig:
                                    # cover each recording once, overlapping (sized to its length)
     val_fraction: float = 0.2      # share of the training materials (or recordings) held out for validation
     val_split: str = "material"    # "material" (unknown-material validation) | "random"
+    refit: bool = False            # after early stopping, retrain on every training recording (fitting +
+                                   # validation) for the chosen epochs, same per-epoch rates, temperature kept
+    seeds: int = 1                 # evaluation: each fold trained with seeds seed..seed+seeds-1; the figure is
+                                   # the mean of their pooled accuracies, the seed ensemble reported beside it
     seed: int = 0
     num_threads: int = 1
 
@@ -120,7 +127,7 @@ class TrainConfig:
             raise ConfigError(f"crop_s = {self.crop_s}; expected > 0 [s] or unset")
         if self.val_split not in ("material", "random"):
             raise ConfigError(f"val_split {self.val_split!r}; expected 'material' or 'random'")
-        for name in ("epochs", "batch_size", "num_threads"):
+        for name in ("epochs", "batch_size", "num_threads", "seeds"):
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f"{name} = {getattr(self, name)}; expected >= 1")
         if int(self.eval_crops) < 0:
@@ -614,8 +621,15 @@ def train(data: Dataset | Sequence[Recording], config: TrainConfig, train_idx: S
           classes: Sequence[str] | None = None, checkpoint_path: str | os.PathLike | None = None,
           resume: bool = False, init_from: str | os.PathLike | None = None, progress: bool = True,
           calibrate: bool = True, keep_training_state: bool = True,
-          lr_by_epoch: Sequence[float] | None = None, normaliser_from: str = "pretrained") -> Classifier:
+          lr_by_epoch: Sequence[float] | None = None, normaliser_from: str = "pretrained",
+          progress_label: str = "train") -> Classifier:
     """Train `config.model` on the recordings `train_idx` (default: all) of `data`.
+
+    One run, as the config says, without its refit: `train_by_recipe` is the recipe (early
+    stopping, then the refit when `config.refit`), which every command uses. `progress` shows
+    one bar of epochs (`progress_label`) with the training loss, validation loss and accuracy,
+    the best epoch and the early-stopping count (epochs without a better validation loss /
+    patience).
 
     `lr_by_epoch`: the learning rate of each epoch, replayed instead of the config's schedule (a
     refit on all training recordings follows the rates the validated run used, `history[i]["lr"]`).
@@ -692,7 +706,7 @@ def train(data: Dataset | Sequence[Recording], config: TrainConfig, train_idx: S
     val_feats, yv = [features[i] for i in val_idx], y[val_idx]
     training_state = None
     start = stopper.state["epoch"]
-    bar = tqdm(range(start, config.epochs), desc="train", disable=not progress, leave=False, initial=start,
+    bar = tqdm(range(start, config.epochs), desc=progress_label, disable=not progress, leave=False, initial=start,
                total=config.epochs)
     batch_size = distributed.rank_batch_size(config.batch_size, ctx)
     for epoch in bar:
@@ -720,7 +734,11 @@ def train(data: Dataset | Sequence[Recording], config: TrainConfig, train_idx: S
             rec["lr"] = lr_used
             step_scheduler(scheduler, rec.get("val_loss"))
         stopper.end_epoch(rec)
-        bar.set_postfix({k: f"{v:.3f}" for k, v in rec.items() if k != "epoch"})
+        post = {k: f"{v:.3g}" for k, v in rec.items() if k != "epoch"}
+        if val_idx and config.patience is not None:  # early-stopping state: best epoch, epochs since / patience
+            post["best"] = stopper.best_epoch
+            post["stop"] = f"{stopper.state['bad_epochs']}/{config.patience}"
+        bar.set_postfix(post)
         if checkpoint_path is not None and ctx.is_rank0:
             training_state = {**stopper.state, "model": copy.deepcopy(model.state_dict()), "optimizer": opt.state_dict(),
                               "rng": {"torch": torch.get_rng_state(), "numpy": np_rng.bit_generator.state}}
@@ -746,6 +764,82 @@ def train(data: Dataset | Sequence[Recording], config: TrainConfig, train_idx: S
         # keep_training_state=False writes the model alone (a shipped checkpoint: ~4x smaller)
         clf.save(checkpoint_path, training_state=training_state if keep_training_state else None)
     return clf
+
+
+def train_by_recipe(data: Dataset | Sequence[Recording], config: TrainConfig,
+                    train_idx: Sequence[int] | None = None, *, features: Sequence[dict[str, np.ndarray]] | None = None,
+                    classes: Sequence[str] | None = None, progress: bool = True,
+                    checkpoint_path: str | os.PathLike | None = None, resume: bool = False,
+                    init_from: str | os.PathLike | None = None, keep_training_state: bool = True,
+                    normaliser_from: str = "pretrained") -> Classifier:
+    """The recipe of `config` on the recordings `train_idx` (default: all) of `data`: the one
+    way `curlbot train`, `curlbot evaluate` and the benches train a model.
+
+    Validation is drawn from `train_idx` (`config.val_split`); early stopping on it picks the
+    epoch and the temperature is fitted on it. With `config.refit` (the default recipe, written
+    in docs/perception.md, "Selection protocol") the model is then retrained on every training
+    recording, fitting and validation alike, for the chosen number of epochs with the same
+    per-epoch learning rates, and keeps the validated temperature; `info["refit"]` records it
+    and `info["validation_run"]` what the validated run chose. No refit for a closed-form model
+    (already fitted on every training recording) or without validation recordings (nothing was
+    chosen to replay). A refitted checkpoint at `checkpoint_path` holds no resume state
+    (`resume` continues the validated run only).
+    """
+    clf = train(data, config, train_idx=train_idx, features=features, classes=classes, progress=progress,
+                checkpoint_path=checkpoint_path, resume=resume, init_from=init_from,
+                keep_training_state=keep_training_state, normaliser_from=normaliser_from)
+    if not config.refit or clf.info.get("closed_form") or not clf.info.get("n_val"):
+        clf.info["refit"] = False
+        return clf
+    best = max(1, int(clf.info["best_epoch"]))
+    hist = clf.info["history"][:best]
+    lrs = [h["lr"] for h in hist] if hist and all("lr" in h for h in hist) else None
+    refit_cfg = dataclasses.replace(config, epochs=best, patience=None)
+    recordings = data.recordings if isinstance(data, Dataset) else data
+    every = list(range(len(recordings))) if train_idx is None else list(train_idx)
+    out = train(data, refit_cfg, train_idx=every, val_idx=[], features=features, classes=clf.classes,
+                progress=progress, lr_by_epoch=lrs, init_from=init_from, normaliser_from=normaliser_from,
+                progress_label="refit")
+    out.config = config  # the recipe that made it (the refit's own epochs are in info)
+    out.temperature = clf.temperature
+    out.info["refit"] = True
+    out.info["validation_run"] = {k: clf.info.get(k) for k in ("epochs_run", "best_epoch", "stopped_early", "n_fit",
+                                                               "n_val", "fit_materials", "val_materials",
+                                                               "val_ece_raw", "val_ece_calibrated")}
+    out.info["val_materials_in_refit"] = clf.info["val_materials"]
+    out.info["best_epoch"], out.info["epochs_run"] = best, clf.info["epochs_run"]
+    for k in ("val_ece_raw", "val_ece_calibrated"):
+        if k in clf.info:
+            out.info[k] = clf.info[k]
+    if checkpoint_path is not None and distributed.current().is_rank0:
+        out.save(checkpoint_path)
+    return out
+
+
+def recipe_seeds(config: TrainConfig) -> list[int]:
+    """The training seeds of an evaluation under `config`: seed, seed+1, ..., seed+seeds-1."""
+    return [int(config.seed) + k for k in range(int(config.seeds))]
+
+
+def describe_recipe(config: TrainConfig, name: str | os.PathLike = "default", evaluation: bool = True) -> str:
+    """One line naming the recipe a command used: config, model, modalities, selection, refit, crops,
+    and the seeds (`evaluation`: the seeds trained per fold; else the one model's seed)."""
+    c = config
+    if c.val_fraction <= 0:
+        select = "no validation (no early stopping, no calibration)"
+    else:
+        what = "materials" if c.val_split == "material" else "recordings"
+        stop = f"early stopping (patience {c.patience}, ceiling {c.epochs} epochs)" if c.patience is not None \
+            else f"{c.epochs} epochs"
+        select = f"validation {what} ({c.val_fraction:.0%} of training), {stop}, temperature on validation"
+    crops = (f"crops {c.crop_s} s" if c.crop_s is not None else
+             f"crops {c.crop_frames} frames" if c.crop_frames is not None else "whole recordings")
+    crops += f", {'sized' if c.eval_crops == 0 else c.eval_crops} test crops" if crops != "whole recordings" else ""
+    seeds = recipe_seeds(c)
+    seeds_text = ((f"seeds {seeds[0]}..{seeds[-1]} (mean; ensemble beside)" if len(seeds) > 1 else f"seed {seeds[0]}")
+                  if evaluation else f"seed {c.seed}")
+    return (f"recipe: config {Path(str(name)).stem} | {c.model} on {'+'.join(c.modalities)} | {select} | "
+            f"{'refit on all training recordings' if c.refit else 'no refit'} | {crops} | {seeds_text}")
 
 
 def _load_pretrained(model: nn.Module, ckpt: dict, same_classes: bool) -> None:

@@ -44,15 +44,16 @@ PROTOCOLS = ("known_texture", "known_category", "lomo")
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--data", default=DEFAULT_DATA, help="folder of LMT108 WAVs (default: %(default)s)")
     parser.add_argument("--config", default="default", help="train config name or .toml (default: %(default)s)")
-    parser.add_argument("--seeds", type=int, default=3, help="network seeds 0..N-1 (default: %(default)s)")
+    parser.add_argument("--seeds", type=int, help="network seeds seed..seed+N-1 (default: the config's recipe)")
     parser.add_argument("--protocols", nargs="+", choices=PROTOCOLS, default=list(PROTOCOLS),
                         help="protocols to run (default: all)")
     parser.add_argument("--results", default="runs/lmt-sound",
                         help="folder of per-fold results; a rerun resumes from it (default: %(default)s)")
     parser.add_argument("--fresh", action="store_true", help="ignore results already in --results")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default: %(default)s)")
-    parser.add_argument("--no-refit", dest="refit", action="store_false",
-                        help="keep the early-stopped model instead of retraining on all training recordings")
+    parser.add_argument("--refit", action=argparse.BooleanOptionalAction, default=None,
+                        help="retrain on all training recordings for the early-stopped epochs (default: the "
+                             "config's recipe; --no-refit keeps the early-stopped model)")
     parser.add_argument("--baselines-only", action="store_true", help="skip the network")
     parser.add_argument("--pretrain", action="store_true",
                         help="also: simulated-catalog pretraining + fine-tuning with 2, 5 and all takes (LOMO, seed 0)")
@@ -113,6 +114,11 @@ def _digest(*parts) -> str:
     return hashlib.sha1(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:10]
 
 
+def _cell_config(cfg) -> dict:
+    """What decides one (seed, fold) cell: the config without the number of seeds (a cell is one seed)."""
+    return {k: v for k, v in cfg.to_dict().items() if k != "seeds"}
+
+
 def _safe(name: str) -> str:
     return "".join(c if c.isalnum() or c in "-_.+@" else "_" for c in name)
 
@@ -163,7 +169,7 @@ def run(args: argparse.Namespace) -> dict:
     import torch
 
     from perception.importers import import_wav_folder
-    from perception.training import compute_features, labels_of, load_config
+    from perception.training import compute_features, describe_recipe, labels_of, load_config, recipe_seeds
 
     folder = Path(args.data)
     if not folder.is_dir() or not any(folder.glob("*.wav")):
@@ -174,17 +180,20 @@ def run(args: argparse.Namespace) -> dict:
     t_start = time.perf_counter()
     recs = import_wav_folder(folder)
     if args.tiny:
-        base = load_config("tiny", num_threads=args.threads, epochs=3, patience=2, val_fraction=0.2)
-        seeds = list(range(min(args.seeds, 2)))
+        base = load_config("tiny", num_threads=args.threads, epochs=3, patience=2, val_fraction=0.2,
+                           refit=load_config(args.config).refit if args.refit is None else args.refit,
+                           seeds=min(args.seeds or 2, 2))
     else:
-        base = load_config(args.config, num_threads=args.threads)
-        seeds = list(range(args.seeds))
+        base = load_config(args.config, num_threads=args.threads, refit=args.refit, seeds=args.seeds)
+    args.refit = base.refit  # the recipe's choice unless --refit/--no-refit departs from it
+    seeds = recipe_seeds(base)
     feats = compute_features(recs, base.modalities, base.features, args.progress)
     store = _Store(Path(args.results), args.fresh)
     data_key = _digest(sorted(r.name for r in recs))
     out: dict = {"data": str(folder), "recordings": len(recs), "textures": len({r.surface for r in recs}),
                  "materials": len({r.material for r in recs}), "categories": len({r.category for r in recs}),
                  "config": "tiny" if args.tiny else args.config, "seeds": seeds, "results_dir": str(store.root),
+                 "recipe": describe_recipe(base, "tiny" if args.tiny else args.config),
                  "protocols": {}}
     for protocol in args.protocols:
         t0 = time.perf_counter()
@@ -196,13 +205,13 @@ def run(args: argparse.Namespace) -> dict:
                      "majority": float(max(labels.count(l) for l in set(labels)) / len(labels)), "baselines": {}}
         for name in BASELINES:
             bcfg = dataclasses.replace(cfg, model=name, model_params={})
-            key = _digest(data_key, bcfg.to_dict())
+            key = _digest(data_key, _cell_config(bcfg))
             cells = [store.get(f"{protocol}__{name}__{_safe(sp.name)}__{key}",
                                lambda sp=sp: _run_fold(recs, feats, bcfg, sp, 0, False)) for sp in splits]
             row["baselines"][name] = _pooled(cells, labels)["accuracy_mean"]
         row["best_baseline"] = max(row["baselines"], key=row["baselines"].get)
         if not args.baselines_only:
-            key = _digest(data_key, cfg.to_dict(), args.refit)
+            key = _digest(data_key, _cell_config(cfg), args.refit)
             cells = [store.get(f"{protocol}__network__seed{seed}__{_safe(sp.name)}__{key}",
                                lambda sp=sp, seed=seed: _run_fold(recs, feats, cfg, sp, seed, args.refit))
                      for seed in seeds for sp in splits]
@@ -266,10 +275,10 @@ def _pretrain_rows(args, recs, feats, base, store: _Store, data_key: str) -> dic
         splits = [_limit_takes(sp, recs, takes) for sp in _splits("lomo", recs)]
         for kind, init in (("scratch", None), ("pretrained", ckpt)):
             if init is None and takes is None:  # the LOMO protocol's own seed-0 folds
-                key = _digest(data_key, cfg.to_dict(), args.refit)
+                key = _digest(data_key, _cell_config(cfg), args.refit)
                 ids = [f"lomo__network__seed0__{_safe(sp.name)}__{key}" for sp in splits]
             else:
-                key = _digest(data_key, cfg.to_dict(), args.refit, kind, str(ckpt.name) if init else None)
+                key = _digest(data_key, _cell_config(cfg), args.refit, kind, str(ckpt.name) if init else None)
                 ids = [f"pretrain__{kind}__takes{tag}__{_safe(sp.name)}__{key}" for sp in splits]
             cells = [store.get(cid, lambda sp=sp, init=init: _run_fold(recs, feats, cfg, sp, 0, args.refit, init))
                      for cid, sp in zip(ids, splits)]

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import sys
 from pathlib import Path
 
 from app.commands.train import add_config_arguments, config_from_args
@@ -66,6 +67,7 @@ def _cross_validate(args: argparse.Namespace) -> tuple[dict, list[str]]:
     from app.commands.dataset import load_recordings
     from perception.evaluation import (cross_validate, known_material_splits, known_material_take_split,
                                        leave_one_material_out, unknown_material_folds)
+    from perception.training import describe_recipe, recipe_seeds
 
     cfg = config_from_args(args)
     if args.label:
@@ -77,6 +79,9 @@ def _cross_validate(args: argparse.Namespace) -> tuple[dict, list[str]]:
         notes.append("known-material protocol: validation = a random share of the training recordings")
     ds = load_recordings(args.data, cfg.modalities)
     recs = ds.recordings
+    recipe = describe_recipe(cfg, args.config)
+    if not args.quiet:
+        print(recipe, file=sys.stderr)
     if args.protocol == "unknown":
         splits = unknown_material_folds(recs, args.folds, seed=args.split_seed)
     elif args.protocol == "lomo":
@@ -86,9 +91,10 @@ def _cross_validate(args: argparse.Namespace) -> tuple[dict, list[str]]:
     else:
         splits = known_material_splits(recs, 1.0 / args.folds, seed=args.split_seed, repeats=args.repeats,
                                        label=cfg.label)
-    seeds = list(range(args.seeds))
-    result = cross_validate(recs, cfg, splits, seeds=seeds, progress=not args.quiet, refit=args.refit)
+    seeds = recipe_seeds(cfg)
+    result = cross_validate(recs, cfg, splits, seeds=seeds, progress=not args.quiet)
     result.pop("test_probabilities", None)
+    result["recipe"] = recipe
     result["protocol"], result["label"], result["model"] = args.protocol, cfg.label, cfg.model
     if notes:
         result["notes"] = notes
@@ -115,7 +121,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     png = plot_confusion(result["confusion"], classes, out_dir / "confusion.png", f"{args.data}")
     result["confusion_png"] = str(png)
     (out_dir / "metrics.json").write_text(json.dumps(result, indent=2))
-    short = ("accuracy", "accuracy_mean", "accuracy_std", "ensemble_accuracy", "ece", "baselines", "best_baseline",
+    short = ("recipe", "accuracy", "accuracy_mean", "accuracy_std", "ensemble_accuracy", "ece", "baselines", "best_baseline",
              "network_minus_best_baseline", "overlap", "signal_model", "notes", "confusion_png")
     print(json.dumps(result if args.json else {k: result[k] for k in result if k in short}, indent=2))
     return 0
@@ -140,8 +146,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--folds", type=int, default=5, help="k of the k-fold (default: %(default)s)")
     parser.add_argument("--split-seed", type=int, default=0, help="seed of the material partition")
     parser.add_argument("--repeats", type=int, default=1, help="known: random splits")
-    parser.add_argument("--seeds", type=int, default=1, help="training repeats with seeds 0..N-1")
-    parser.add_argument("--refit", action="store_true", help="retrain on all training data for the early-stopped epochs")
+    parser.add_argument("--seeds", type=int, help="training repeats with seeds seed..seed+N-1 (default: the config's)")
     parser.add_argument("--no-baselines", action="store_true", help="skip the classical baselines")
     parser.add_argument("--out-dir", default="evaluation", help="metrics.json and confusion.png go here")
     parser.add_argument("--json", action="store_true", help="print all metrics")

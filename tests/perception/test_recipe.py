@@ -1,5 +1,7 @@
 """The recipe's parts: early stopping ends a run under a generous ceiling, the plateau schedule
-lowers the rate, a refit replays it, crops cut the same time span from every modality."""
+lowers the rate, a refit replays it, crops cut the same time span from every modality; and the
+one recipe every command takes: the default config refits (the written protocol), and
+`curlbot evaluate` and `bench lmt-sound` give the same per-fold figures by default."""
 
 import dataclasses
 
@@ -9,7 +11,7 @@ import torch
 
 from perception import augmentation
 from perception.features import FeatureConfig
-from perception.training import compute_features, load_config, train
+from perception.training import compute_features, describe_recipe, load_config, recipe_seeds, train, train_by_recipe
 from tests.perception.conftest import synth_recordings
 
 
@@ -65,3 +67,94 @@ def test_crops_in_seconds_cut_the_same_span_from_a_fast_and_a_slow_modality():
     crops = augmentation.eval_crops(x, crop, 0, uniform_frames=False)
     assert len(crops) == 7  # 3 s covered once by 0.5 s crops: ceil(150 / 50) + 1, overlapping
     assert float(crops[0]["pressure"][0]) == 0.0 and float(crops[-1]["pressure"][-1]) == pytest.approx(2.99)
+
+
+# -- one recipe, one figure (issue 22 item 5) ----------------------------------------------------
+
+def _recipe_toml(path, **extra):
+    """The tiny network with the default recipe's selection: validation materials, early stopping, refit."""
+    body = (perception_configs() / "tiny.toml").read_text()
+    settings = {"epochs": 4, "patience": 2, "val_fraction": 0.3, "val_split": '"material"', "refit": "true",
+                "seeds": 2, **extra}
+    lines = [l for l in body.splitlines() if l.split("=")[0].strip() not in settings]
+    head = [f"{k} = {v}" for k, v in settings.items()]
+    path.write_text("\n".join(head + lines) + "\n")
+    return path
+
+
+def perception_configs():
+    from perception.training import CONFIG_DIR
+    return CONFIG_DIR
+
+
+def test_the_default_config_is_the_written_protocol_refit_and_three_seeds():
+    cfg = load_config("default")
+    assert cfg.refit is True and cfg.seeds == 3 and cfg.patience == 15 and cfg.val_split == "material"
+    assert recipe_seeds(cfg) == [0, 1, 2]
+    line = describe_recipe(cfg, "default")
+    assert "refit on all training recordings" in line and "seeds 0..2" in line and "patience 15" in line
+    assert "no refit" in describe_recipe(dataclasses.replace(cfg, refit=False))
+
+
+def test_the_recipe_refits_on_every_training_recording_for_the_validated_epochs(small):
+    recs, cfg, feats = small
+    c = dataclasses.replace(cfg, epochs=30, patience=3, lr=5e-2, lr_schedule="plateau", lr_patience=1)
+    train_idx = list(range(len(recs) - 4))  # the last material's takes stay out
+    validated = train(recs, c, train_idx=train_idx, features=feats, progress=False)
+    refitted = train_by_recipe(recs, dataclasses.replace(c, refit=True), train_idx, features=feats, progress=False)
+    assert validated.info["n_val"] > 0 and refitted.info["refit"] is True
+    assert refitted.info["n_fit"] == len(train_idx) and refitted.info["n_val"] == 0  # validation joins the fit
+    assert refitted.info["validation_run"]["n_val"] == validated.info["n_val"]
+    best = validated.info["best_epoch"]
+    assert refitted.info["best_epoch"] == best and len(refitted.info["history"]) == best
+    assert [h["lr"] for h in refitted.info["history"]] == [h["lr"] for h in validated.info["history"][:best]]
+    assert refitted.temperature == validated.temperature != 1.0
+    assert not set(refitted.info["fit_materials"]) & {recs[i].material for i in range(len(recs) - 4, len(recs))}
+    plain = train_by_recipe(recs, dataclasses.replace(c, refit=False), train_idx, features=feats, progress=False)
+    assert plain.info["refit"] is False
+    np.testing.assert_allclose(plain.logits_from_features(feats), validated.logits_from_features(feats))
+
+
+@pytest.mark.slow
+def test_evaluate_and_the_lmt_bench_give_the_same_per_fold_figures_by_default(tmp_path, capsys):
+    """The same data, splits and seeds through `curlbot evaluate` and `bench lmt-sound`'s fold
+    runner, each taking the config's recipe by default: the same predictions fold by fold."""
+    import argparse
+    import json
+
+    from app.benches import lmt_sound
+    from app.cli import main
+    from perception.importers import import_wav_folder
+    from tests.perception.test_lmt_bench import RATE, _write_lmt
+
+    folder = tmp_path / "lmt"
+    folder.mkdir()
+    _write_lmt(folder, RATE)
+    toml = _recipe_toml(tmp_path / "recipe.toml")
+    assert main(["evaluate", "--data", str(folder), "--config", str(toml), "--protocol", "lomo", "--no-baselines",
+                 "--out-dir", str(tmp_path / "ev"), "--quiet"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert "refit on all training recordings" in printed["recipe"] and "seeds 0..1" in printed["recipe"]
+    ev = json.loads((tmp_path / "ev" / "metrics.json").read_text())
+
+    parser = argparse.ArgumentParser()
+    lmt_sound.add_arguments(parser)
+    args = parser.parse_args(["--data", str(folder), "--config", str(toml), "--protocols", "lomo",
+                              "--results", str(tmp_path / "runs")])
+    bench = lmt_sound.run(args)
+    net = bench["protocols"]["lomo"]["network"]
+    assert net["refit"] is True and net["seeds"] == [0, 1] and bench["recipe"] == printed["recipe"]
+    assert net["accuracy_per_seed"] == [s["accuracy"] for s in ev["per_seed"]]
+    cells = [json.loads(p.read_text()) for p in (tmp_path / "runs").glob("lomo__network__*.json")]
+    assert len(cells) == len(ev["folds"]) == 2 * 6
+    classes = ev["classes"]
+    conf = np.zeros((len(classes), len(classes)), dtype=int)
+    labels = {i: classes.index(str(r.category)) for i, r in enumerate(import_wav_folder(folder))}
+    by_fold = {(c["seed"], c["split"]): c for c in cells}
+    for f in ev["folds"]:
+        c = by_fold[(f["seed"], f["split"])]
+        assert c["classes"] == classes and c["epochs"] == f["epochs"] and c["best_epoch"] == f["best_epoch"]
+        assert np.mean([labels[i] == p for i, p in zip(c["test"], c["pred"])]) == pytest.approx(f["accuracy"])
+        for i, p in zip(c["test"], c["pred"]):
+            conf[labels[i], p] += 1
+    assert conf.tolist() == ev["confusion"]  # every test recording predicted alike by both
