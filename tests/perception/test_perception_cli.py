@@ -31,3 +31,58 @@ def test_train_classify_evaluate_from_the_command_line(tmp_path, capsys):
     # a missing file is a clear error, exit code 2
     assert main(["classify", str(tmp_path / "none.wav"), "--checkpoint", str(ck)]) == 2
     assert "none.wav" in capsys.readouterr().err
+
+
+def _two_modality_data(path, materials_per_cat):
+    """Sound and a 100 Hz pressure channel per recording (the pressure a per-category level)."""
+    import dataclasses
+
+    import numpy as np
+
+    from perception.recording import Signal
+    recs = synth_recordings(n_per_material=3, seconds=1.0, materials_per_cat=materials_per_cat)
+    rng = np.random.default_rng(1)
+    level = {"wood": 1.0, "metal": 2.0, "stone": 3.0}
+    recs = [dataclasses.replace(r, signals={**r.signals, "pressure": Signal(
+        level[r.category] + 0.1 * rng.standard_normal(100), 100.0, "kPa")}) for r in recs]
+    return write_dataset(path, recs)
+
+
+def _config(tmp_path, val_fraction):
+    from perception.training import CONFIG_DIR
+    body = (CONFIG_DIR / "tiny.toml").read_text().replace('framing = "paper"', 'framing = "auto"')
+    body = body.replace("val_fraction = 0.0", f"val_fraction = {val_fraction}").replace(
+        'val_split = "random"', 'val_split = "material"\nrefit = true').replace("patience = 25", "patience = 2")
+    (tmp_path / "c.toml").write_text(body)
+    return str(tmp_path / "c.toml")
+
+
+def test_train_uses_every_modality_and_warns_once_each_without_validation_materials(tmp_path, capsys):
+    data = _two_modality_data(tmp_path / "one.h5", materials_per_cat=1)
+    assert main(["train", "--data", str(data), "--config", _config(tmp_path, 0.5), "--epochs", "3",
+                 "--out", str(tmp_path / "m.pt"), "--quiet"]) == 0
+    cap = capsys.readouterr()
+    out = json.loads(cap.out)
+    assert out["modalities"] == ["pressure", "sound"] and "mtcnn on pressure+sound" in out["recipe"]
+    warnings = [line for line in cap.err.splitlines() if line.startswith("warning:")]
+    assert len(warnings) == 3 and warnings == out["warnings"]
+    assert "no early stopping" in warnings[0] and "all 3 epochs" in warnings[0]
+    assert "no calibration" in warnings[1] and "no refit" in warnings[2]
+    assert out["epochs_run"] == 3 and out["temperature"] == 1.0 and out["refit"] is False
+    assert "train:" not in cap.err  # --quiet: no progress bar
+    # --modalities still chooses
+    assert main(["train", "--data", str(data), "--config", _config(tmp_path, 0.5), "--epochs", "2",
+                 "--modalities", "sound", "--out", str(tmp_path / "s.pt"), "--quiet"]) == 0
+    assert json.loads(capsys.readouterr().out)["modalities"] == ["sound"]
+
+
+def test_train_shows_epochs_and_early_stopping_then_refits_by_the_recipe(tmp_path, capsys):
+    data = _two_modality_data(tmp_path / "two.h5", materials_per_cat=2)
+    assert main(["train", "--data", str(data), "--config", _config(tmp_path, 0.5), "--epochs", "4",
+                 "--out", str(tmp_path / "m.pt")]) == 0
+    cap = capsys.readouterr()
+    out = json.loads(cap.out)
+    assert out["warnings"] == [] and out["refit"] is True and out["n_val"] == 0  # validation joined the refit
+    assert out["materials"]["fit"] == 6 and out["temperature"] != 1.0
+    for shown in ("train:", "train_loss=", "val_acc=", "best=", "stop=", "refit:"):
+        assert shown in cap.err
