@@ -13,7 +13,10 @@ the same splits and features:
 
 Selection (docs/perception.md, "Selection protocol"): validation drawn from each fold's training
 part only (materials for LOMO, takes for the known splits), early stopping on it, refit on all
-training recordings for the chosen epochs. `--pretrain` adds issue 17's simulation -> real row:
+training recordings for the chosen epochs: the config's recipe (`refit`, `seeds`;
+`perception.training.train_by_recipe`), the same one `curlbot evaluate` takes by default, so both
+print the same figure for the same data and protocol; `--no-refit` and `--seeds` depart from it.
+`--pretrain` adds issue 17's simulation -> real row:
 MTCNN pretrained once on the simulated catalog's sound (8 categories), fine-tuned per LOMO fold
 (output layer re-initialised for LMT108's 7 groups) with 2, 5 or all takes per training
 material, beside the same rows trained from scratch (seed 0).

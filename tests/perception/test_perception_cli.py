@@ -83,6 +83,6 @@ def test_train_shows_epochs_and_early_stopping_then_refits_by_the_recipe(tmp_pat
     cap = capsys.readouterr()
     out = json.loads(cap.out)
     assert out["warnings"] == [] and out["refit"] is True and out["n_val"] == 0  # validation joined the refit
-    assert out["materials"]["fit"] == 6 and out["temperature"] != 1.0
+    assert out["n_val_selected_on"] > 0 and out["materials"]["fit"] == 6 and out["temperature"] != 1.0
     for shown in ("train:", "train_loss=", "val_acc=", "best=", "stop=", "refit:"):
         assert shown in cap.err
