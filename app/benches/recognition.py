@@ -45,6 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from app.argtypes import input_file, nonneg_int, positive_int
+from reasoning import seeds as _seeds
 from reasoning.properties import CLASSES as CATEGORY_NAMES
 
 NAME = "recognition"
@@ -52,10 +53,10 @@ HELP = "ORACLE (true parameters) / signal ceiling (classical features) / shipped
 
 #: Evaluation and recalibration draw seeds (issue 22; the family [3_000_000, 3_200_000) is
 #: reserved for recognition evaluation sets, [3_200_000, 3_300_000) for recalibration draws).
-EVAL_BULK_SEED = 3_000_000
-EVAL_ARM_SEED = 3_100_000
-RECAL_BULK_SEED = 3_200_000
-RECAL_ARM_SEED = 3_250_000
+EVAL_BULK_SEED = _seeds.family("recognition evaluation").lo                   # 3_000_000
+EVAL_ARM_SEED = _seeds.family("recognition evaluation").at(100_000)           # 3_100_000
+RECAL_BULK_SEED = _seeds.family("recalibration").lo                            # 3_200_000
+RECAL_ARM_SEED = _seeds.family("recalibration").at(50_000)                     # 3_250_000
 #: Bulk swipes per recalibration material.
 RECAL_TAKES = 2
 #: The ten scalar parameters every drawn material has (`robots.sim.surfaces.Surface`); scale
