@@ -121,7 +121,7 @@ def test_curl_command_runs_one_shot_and_reports_json(capsys):
 @pytest.mark.parametrize("argv,message", [
     (["curl", "--material", "plutonium"], "'plutonium' is not a known material class"),
     (["curl", "--shot", "slide", "--material", "wood", "--target-distance", "3"], "outside the lane"),
-    (["slide", "--shots", "0"], "at least one shot"),
+    (["slide", "--shots", "0"], "argument --shots: '0' is too small; expected an integer >= 1"),
 ])
 def test_commands_refuse_bad_input_clearly(capsys, argv, message):
     from app.cli import main
