@@ -149,8 +149,9 @@ def test_curl_check_with_the_real_robot_does_not_connect(capsys, monkeypatch):
     assert main(["curl", "--robot", "ur5", "--check"]) == 2
     err = capsys.readouterr().err
     assert "signal model" in err and "refused before anything moved" in err
-    assert main(["curl", "--robot", "ur5", "--check", "--seed", "-1"]) == 2
-    assert "--seed (seed) -1: expected a non-negative integer" in capsys.readouterr().err
+    # a value argparse accepts (-1 it refuses itself, naming --seed) but the job's own check refuses
+    assert main(["curl", "--robot", "ur5", "--check", "--seed", "100000"]) == 2
+    assert "--seed (seed) 100000: expected an integer in [0, 100000)" in capsys.readouterr().err
 
 
 def test_slide_perceived_prior_uses_no_noise_and_mode(monkeypatch):
