@@ -84,13 +84,14 @@ def test_dry_run_refuses_an_unreachable_swipe_and_names_the_stage(tmp_path, caps
 
 @pytest.mark.slow
 def test_the_dry_run_refuses_what_the_job_would_refuse(tmp_path, capsys):
-    """The template's gripper latency is not measured: the job's shot is refused, so the dry run
-    names that stage; the motions up to it were checked."""
+    """The template's gripper latency is not measured: the job's shot is refused, and since the
+    job checks its plans before the first motion (the 'plan check' stage, issue 23), the dry run
+    names that stage with no motion checked before it, as the real job would refuse it."""
     made = []
-    with pytest.raises(CurlbotError, match=r"dry run: after stage 'put back': the shot refused: the gripper's "
-                                           r"release latency is not measured.*18 command\(s\) checked before it"):
+    with pytest.raises(CurlbotError, match=r"dry run: stage 'plan check' failed: the shot refused: the gripper's "
+                                           r"release latency is not measured.*; 0 command\(s\) checked before it"):
         run_real(_args(), make_robot=_fake_factory(made))
-    assert "stage: put back" in capsys.readouterr().out
+    assert "stage: locate+grasp" not in capsys.readouterr().out
     assert not {c[0] for c in made[0].calls} & MOTION_CALLS
 
 
