@@ -32,7 +32,10 @@ import torch.nn as nn
 from reasoning.errors import ConfigError
 
 __all__ = ["DistContext", "init_from_env", "current", "is_rank0", "shard", "rank_batch_size", "wrap",
-           "all_sum", "broadcast_flag", "barrier", "shutdown"]
+           "all_sum", "broadcast_flag", "barrier", "shutdown", "BACKENDS"]
+
+#: torch.distributed backends a run may use: NCCL on CUDA, Gloo on CPU.
+BACKENDS = ("nccl", "gloo")
 
 
 @dataclass(frozen=True)
@@ -69,7 +72,7 @@ def init_from_env(backend: str | None = None) -> DistContext:
         raise ConfigError(f"WORLD_SIZE={world} but RANK={os.environ.get('RANK')!r}; start the run with torchrun, "
                           "which sets RANK, LOCAL_RANK, MASTER_ADDR and MASTER_PORT") from None
     backend = backend or ("nccl" if torch.cuda.is_available() else "gloo")
-    if backend not in ("nccl", "gloo"):
+    if backend not in BACKENDS:
         raise ConfigError(f"distributed backend {backend!r}; expected 'nccl' (GPU) or 'gloo' (CPU)")
     if backend == "nccl":
         if not torch.cuda.is_available() or local >= torch.cuda.device_count():

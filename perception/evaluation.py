@@ -35,6 +35,7 @@ from perception.training import Classifier, TrainConfig, compute_features, label
 from reasoning.errors import ConfigError, CurlbotError
 
 __all__ = [
+    "PROTOCOLS",
     "Split",
     "LeakError",
     "unknown_material_folds",
@@ -51,6 +52,11 @@ __all__ = [
     "recalibrate",
     "plot_reliability",
 ]
+
+
+#: Evaluation protocols (`curlbot evaluate --protocol`): unknown-material k-fold (the paper's,
+#: `unknown_material_folds`), leave-one-material-out, known-material splits.
+PROTOCOLS = ("unknown", "lomo", "known")
 
 
 class LeakError(CurlbotError, AssertionError):

@@ -39,7 +39,12 @@ __all__ = [
     "import_wav_folder",
     "import_lmt108",
     "import_csv",
+    "CSV_LAYOUTS",
+    "IMPORT_KINDS",
 ]
+
+#: Source layouts `curlbot dataset import` reads: a WAV folder, the LMT108 subset, CSV files.
+IMPORT_KINDS = ("wav", "lmt108", "csv")
 
 #: LMT108 group prefix -> category (Strese et al., LMT108 texture database; the subset README).
 LMT108_GROUPS: dict[str, str] = {

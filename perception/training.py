@@ -48,6 +48,7 @@ from reasoning.config_file import read_toml
 from reasoning.errors import ConfigError
 
 __all__ = [
+    "LABELS",
     "CHECKPOINT_FORMAT",
     "CHECKPOINT_VERSION",
     "CheckpointError",
@@ -66,6 +67,8 @@ __all__ = [
 CHECKPOINT_FORMAT = "curlbot-classifier"
 CHECKPOINT_VERSION = 1
 CONFIG_DIR = Path(__file__).parent / "configs"
+#: What a recording can be labelled by (`TrainConfig.label`).
+LABELS = ("category", "material", "surface")
 
 
 @dataclass
@@ -110,8 +113,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if isinstance(self.features, dict):
             self.features = FeatureConfig.from_dict(self.features)
-        if self.label not in ("category", "material", "surface"):
-            raise ConfigError(f"label {self.label!r}; expected 'category', 'material' or 'surface'")
+        if self.label not in LABELS:
+            raise ConfigError(f"label {self.label!r}; expected one of {', '.join(map(repr, LABELS))}")
         if self.optimizer not in ("adam", "sgd", "sgd_nesterov"):
             raise ConfigError(f"optimizer {self.optimizer!r}; expected 'adam', 'sgd' or 'sgd_nesterov'")
         if self.balance not in ("none", "material", "category"):

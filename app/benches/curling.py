@@ -41,6 +41,7 @@ import numpy as np
 from tqdm import tqdm
 
 from app.argtypes import nonneg_int, positive_float, positive_int
+from policies.pipeline import MODES
 from reasoning import seeds as _seeds
 
 #: draw_unseen seed of the drawn surfaces and the shot-noise offset of their shots (reasoning/seeds.py)
@@ -60,7 +61,7 @@ Z_BINS = (0.0, 0.5, 1.0, 1.5, 2.0)
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--trials", type=positive_int, default=30, help="shots per cell (default 30)")
-    parser.add_argument("--mode", choices=["arm", "block"], default="arm",
+    parser.add_argument("--mode", choices=MODES, default="arm",
                         help="arm: the SimUR5 delivers every shot (default); block: release state given")
     parser.add_argument("--surfaces", default="pvc_board,particleboard",
                         help="the class-mean reference rows: comma-separated catalog surface names "
@@ -69,7 +70,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="drawn surfaces per class, spread over its friction range (default 8: 64 in all)")
     parser.add_argument("--drawn-shots", type=positive_int, default=1,
                         help="shots of each type (slide, raise, takeout) per drawn surface (default 1)")
-    parser.add_argument("--drawn-mode", choices=["arm", "block"], default="block",
+    parser.add_argument("--drawn-mode", choices=MODES, default="block",
                         help="delivery of the drawn-surface shots (default block)")
     parser.add_argument("--drawn-seed", type=nonneg_int, default=DRAWN_SEED,
                         help=f"draw_unseen seed of the drawn surfaces (default {DRAWN_SEED}; the family "

@@ -27,9 +27,10 @@ HELP = "wall time of a small experiment grid: local in order vs a local Ray clus
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from perception.paper_tables import TABLES      # torch: imported when the parser is built
     parser.add_argument("--grid", default="paper_tables_ci", help="grid name or .toml (default: %(default)s)")
     parser.add_argument("--tables", nargs="+", default=["table2", "table3"],
-                        choices=["table2", "table3", "table4", "table5"], help="tables of the grid (default: %(default)s)")
+                        choices=TABLES, help="tables of the grid (default: %(default)s)")
     parser.add_argument("--epochs", type=positive_int, default=3, help="epochs per cell (default: %(default)s; the CI grid has 1)")
     parser.add_argument("--workers", type=positive_int, default=2, help="CPUs of the private Ray cluster (default: %(default)s)")
     parser.add_argument("--ray", default="local", metavar="ADDRESS",

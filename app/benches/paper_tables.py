@@ -37,12 +37,13 @@ ALL_MODALITIES = ("sound", "accel", "friction", "normal")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from perception.paper_tables import TABLES      # torch: imported when the parser is built
     parser.add_argument("--data", type=input_of(HDF5_DATASET, folder="a folder of LMT108 WAV files"), default=None,
                         help="HDF5 dataset or LMT108 WAV folder (default: simulate the grid's [data] set)")
     parser.add_argument("--grid", default=None, help="grid name in perception/configs or .toml "
                         "(default: paper_tables; paper_tables_ci with --tiny; paper_tables_paper = paper widths, GPU)")
     parser.add_argument("--tiny", "--ci", dest="tiny", action="store_true", help="the CI setting (grid paper_tables_ci)")
-    parser.add_argument("--tables", nargs="+", default=None, choices=["table2", "table3", "table4", "table5"],
+    parser.add_argument("--tables", nargs="+", default=None, choices=TABLES,
                         help="only these tables (default: all)")
     parser.add_argument("--methods", nargs="+", default=None, help="only these methods of the grid")
     parser.add_argument("--modsets", nargs="+", default=None, metavar="SET",

@@ -55,7 +55,9 @@ import numpy as np
 
 from app.argtypes import input_of, nonneg_int, output_dir, positive_int
 from perception.atomic import FRICTION_MAP
+from policies.pipeline import MODES
 from reasoning import seeds as _seeds
+from reasoning.shots import SHOTS
 
 NAME = "physics"
 HELP = "perceived friction by source (class / measured / fused / + probe / oracles) x shot on never-seen materials"
@@ -65,7 +67,8 @@ HELP = "perceived friction by source (class / measured / fused / + probe / oracl
 EVAL_SEED = _seeds.family("bench physics evaluation").lo      # 610000
 #: draw_out_of_catalog seed of the out-of-catalog evaluation materials.
 OOC_SEED = _seeds.family("bench physics out of catalog").lo   # 620000
-SHOTS = ("slide", "raise", "takeout")
+#: Refinement rollouts: delivered like the shot (policies.pipeline.MODES), or none.
+REFINE_MODES = (*MODES, "none")
 ROWS = ("class", "measured", "fused", "fused+probe", "oracle_class", "oracle_mu")
 ROW_LABELS = {"class": "class table (the seed's way)", "measured": "measured only", "fused": "fused",
               "fused+probe": "fused + probe, bulk swipes, {refine} rollouts, judged on simulator stops",
@@ -96,14 +99,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--per-category", type=positive_int, default=25,
                         help="never-seen materials per category for the perception columns (default 25: 200)")
     parser.add_argument("--shot-trials", type=positive_int, default=40, help="trials per shot type and row (default 40)")
-    parser.add_argument("--shots", nargs="+", choices=list(SHOTS), default=list(SHOTS))
+    parser.add_argument("--shots", nargs="+", choices=SHOTS, default=list(SHOTS))
     parser.add_argument("--rows", nargs="+", choices=list(ROWS), default=list(ROWS))
     parser.add_argument("--slide-surfaces", type=nonneg_int, default=40,
                         help="surfaces of the surface-aware slide task (default 40)")
     parser.add_argument("--slide-shots", type=positive_int, default=3)
     parser.add_argument("--ooc", type=nonneg_int, default=80, help="out-of-catalog materials (default 80, 20 per kind)")
-    parser.add_argument("--mode", choices=["arm", "block"], default="arm", help="shot delivery (default arm)")
-    parser.add_argument("--refine-mode", choices=["block", "arm", "none"], default="block",
+    parser.add_argument("--mode", choices=MODES, default="arm", help="shot delivery (default arm)")
+    parser.add_argument("--refine-mode", choices=REFINE_MODES, default="block",
                         help="refinement rollouts on the believed mean friction (default block)")
     parser.add_argument("--no-probe", action="store_true", help="skip the probe slides (and the + probe row)")
     parser.add_argument("--friction-map", type=input_of(FRICTION_MAP), default=None, help="friction map JSON (default: the shipped one)")

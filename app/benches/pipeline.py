@@ -38,13 +38,16 @@ from pathlib import Path
 import numpy as np
 
 from app.argtypes import nonneg_int, output_dir, positive_int
+from policies.force_sensing import SENSORS
 from reasoning import seeds as _seeds
+from reasoning.fusion import FRICTION_SOURCES
+from reasoning.shots import SHOTS
 
 NAME = "pipeline"
 HELP = "the main job end to end on never-seen surfaces (headline) and trained ones (apart): success, error, accuracy"
 
 #: Shot types in a FIXED order: a trial's seed depends on its shot's place here, not on --shots.
-SHOT_ORDER = ("slide", "raise", "takeout")
+SHOT_ORDER = SHOTS
 #: Seed layout (`trial_seed`): shot k's trials start at base + k * SHOT_STRIDE, trained-surface
 #: trials another TRAINED_OFFSET on; so at most TRAINED_OFFSET trials of each kind.
 SHOT_STRIDE = 100_000
@@ -58,6 +61,8 @@ DEFAULT_SEED = _seeds.family("bench pipeline, slide").lo     # 20000 (reasoning/
 SHIPPED_TRAIN_DRAW_SEED = _seeds.family("generated training").lo   # 0
 SHIPPED_TRAIN_DRAWS_PER_CATEGORY = 24
 KINDS = ("never_seen", "trained")
+#: --sensor: either sensing system of the job, or both side by side.
+BENCH_SENSORS = (*SENSORS, "both")
 #: Code whose change changes a trial's result: a stored trial made by other code is rerun.
 _CODE_DIRS = ("robots", "perception", "reasoning", "policies")
 _ROOT = Path(__file__).resolve().parents[2]
@@ -70,18 +75,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="never-seen trials per shot type, round robin over the 8 categories (default 40)")
     parser.add_argument("--trained-trials", type=nonneg_int, default=8,
                         help="trials per shot type on catalog (trained) surfaces, reported apart (default 8)")
-    parser.add_argument("--shots", nargs="+", default=list(SHOT_ORDER), choices=list(SHOT_ORDER),
+    parser.add_argument("--shots", nargs="+", default=list(SHOT_ORDER), choices=SHOT_ORDER,
                         help="shot types (default all)")
     parser.add_argument("--seed", type=nonneg_int, default=DEFAULT_SEED,
                         help=f"base seed; trial seeds are derived from (shot, index) (default {DEFAULT_SEED})")
-    parser.add_argument("--sensor", choices=["xela", "force", "both"], default="xela",
+    parser.add_argument("--sensor", choices=BENCH_SENSORS, default="xela",
                         help="xela: the XELA-Sound tool + MTCNN (default); force: only a 3-axis force "
                              "sensor at the flange (Kerzel's HEPs and network); both: side by side")
     parser.add_argument("--out-dir", type=output_dir(), default="runs/bench_pipeline",
                         help="one JSON file per finished trial goes here (default runs/bench_pipeline)")
     parser.add_argument("--resume", action="store_true",
                         help="reuse the finished trials in --out-dir; run only the missing ones")
-    parser.add_argument("--friction", choices=["class", "measured", "fused"], default="fused",
+    parser.add_argument("--friction", choices=FRICTION_SOURCES, default="fused",
                         help="the main job's friction belief (default fused: class prior x the swipe's "
                              "measured friction; class: the seed's table)")
     parser.add_argument("--no-probe", action="store_true", help="the main job without its probe slide")

@@ -21,6 +21,7 @@ import argparse
 import json
 
 from app.argtypes import input_file, int_at_least, nonneg_int, output_file
+from robots import ROBOTS
 from perception.atomic import CAMERA_CALIBRATION, check_replaceable
 
 
@@ -92,7 +93,7 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=nonneg_int, default=0, help="world and pose seed (default 0)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     real = p.add_argument_group("real robot (ur_rtde; not yet run on hardware)")
-    real.add_argument("--robot", choices=["sim", "ur5"], default="sim",
+    real.add_argument("--robot", choices=ROBOTS, default="sim",
                       help="sim: the simulated cell (default); ur5: a real cell (docs/real_cell.md)")
     real.add_argument("--host", help="UR controller address (default: the cell file's)")
     real.add_argument("--cell", type=input_file, metavar="TOML", help="the real cell's file (default: the documented template)")

@@ -35,7 +35,12 @@ import numpy as np
 from app.argtypes import fraction, input_file, input_of, nonneg_int, output_file, positive_float
 from perception.atomic import (CAMERA_CALIBRATION, MP4, PNG, TORCH_CHECKPOINT, check_replaceable, save_figure_png,
                                write_atomically)
+from policies.force_sensing import SENSORS
+from policies.pipeline import MODES
+from reasoning.fusion import FRICTION_SOURCES
+from reasoning.properties import CLASSES
 from reasoning.shots import SHOTS
+from robots import ROBOTS
 
 
 def add_common_arguments(parser: argparse.ArgumentParser) -> None:
@@ -43,7 +48,7 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the lane's surface from robots/sim/surfaces.py (default: a material "
                              "never seen in training, drawn with --seed from a category's prior; with "
                              "--material, a catalog surface of that class)")
-    parser.add_argument("--mode", choices=["arm", "block"], default="arm",
+    parser.add_argument("--mode", choices=MODES, default="arm",
                         help="arm: the SimUR5 delivers the block (default); block: the planned "
                              "release state is given to the block directly")
     parser.add_argument("--no-noise", action="store_true",
@@ -51,7 +56,7 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--materials", type=input_file, metavar="TOML",
                         help="material property table (default reasoning/materials.toml)")
     parser.add_argument("--seed", type=nonneg_int, default=0, help="surface draw and noise seed (default 0)")
-    parser.add_argument("--friction", choices=["class", "measured", "fused"], default="fused",
+    parser.add_argument("--friction", choices=FRICTION_SOURCES, default="fused",
                         help="what the friction belief is built from: class (the seed's table on the class "
                              "probabilities), measured (the swipe's friction map alone), fused (the class "
                              "prior x the swipe's likelihood; default). docs/curling.md, 'Perceived friction'")
@@ -62,14 +67,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "curl", help="the main job: perceive the surface, plan and play one shot (slide / raise / takeout)",
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--shot", choices=list(SHOTS), default="raise",
+    parser.add_argument("--shot", choices=SHOTS, default="raise",
                         help="slide: stop on the target; raise: bump a block onto the tee; "
                              "takeout: knock a block out of the house (default raise)")
     parser.add_argument("--material", metavar="CLASS",
-                        help="skip perception and use this material class (wood, biodegradable, "
-                             "polymers, ceramics, glasses, stones, metals, composites); default: "
+                        help=f"skip perception and use this material class ({', '.join(CLASSES)}); default: "
                              "perceive it (camera, swipe, MTCNN)")
-    parser.add_argument("--sensor", choices=["xela", "force"], default="xela",
+    parser.add_argument("--sensor", choices=SENSORS, default="xela",
                         help="xela: the handheld XELA-Sound tool (camera locate, grasp, swipes, MTCNN; "
                              "default); force: a robot with only a 3-axis force sensor at the flange: "
                              "Kerzel's pressure + lateral HEPs and network")
@@ -90,7 +94,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="main job: skip the probe slide (block a slid ~0.1 m on the lane, its stop seen by "
                              "the lane camera, folded into the friction belief before the shot)")
     real = parser.add_argument_group("real robot (ur_rtde; not yet run on hardware)")
-    real.add_argument("--robot", choices=["sim", "ur5"], default="sim",
+    real.add_argument("--robot", choices=ROBOTS, default="sim",
                       help="sim: PyBullet stands in (default); ur5: a real UR5 through ur_rtde")
     real.add_argument("--host", help="UR controller address (default: the cell file's)")
     real.add_argument("--cell", type=input_file, metavar="TOML",

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from app.argtypes import input_of, input_path, json_object_file, modality_rate, output_file
 from perception.atomic import HDF5_DATASET
+from perception.importers import CSV_LAYOUTS, IMPORT_KINDS
 from reasoning.errors import ConfigError
 
 
@@ -69,7 +70,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                                    description=__doc__)
     sub = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
     imp = sub.add_parser("import", help="import WAV / LMT108 / CSV recordings into an HDF5 dataset")
-    imp.add_argument("kind", choices=["wav", "lmt108", "csv"], help="source layout")
+    imp.add_argument("kind", choices=IMPORT_KINDS, help="source layout")
     imp.add_argument("source", type=input_path, help="source folder (or CSV file)")
     imp.add_argument("--out", type=output_file(HDF5_DATASET), required=True, help="HDF5 dataset to write")
     imp.add_argument("--append", action="store_true", help="append to an existing dataset")
@@ -77,7 +78,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     imp.add_argument("--modality", default="sound", help="modality of WAV files (default: %(default)s)")
     imp.add_argument("--rate", type=modality_rate, action="append",
                      help="CSV: MODALITY=HZ, the rate of a modality whose file has no time column (repeatable)")
-    imp.add_argument("--layout", choices=["auto", "wide", "per-modality", "long"], default="auto",
+    imp.add_argument("--layout", choices=CSV_LAYOUTS, default="auto",
                      help="CSV: one file per recording (wide), <name>.<modality>.csv per modality, or one long "
                           "table recording,modality,time,value (default: told from the files)")
     imp.set_defaults(func=_import)

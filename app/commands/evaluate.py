@@ -138,6 +138,8 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from perception.evaluation import PROTOCOLS
+    from perception.training import LABELS
     parser = subparsers.add_parser("evaluate", help="cross-validate (or score a checkpoint): metrics JSON + confusion PNG",
                                    description=__doc__)
     add_config_arguments(parser)
@@ -147,9 +149,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              "(reported apart) instead of refusing them")
     parser.add_argument("--expect-signal-model", metavar="VERSION",
                         help="--checkpoint: refuse a checkpoint trained on another simulator signal model")
-    parser.add_argument("--protocol", choices=["unknown", "lomo", "known"], default="unknown",
+    parser.add_argument("--protocol", choices=PROTOCOLS, default="unknown",
                         help="unknown-material k-fold (paper), leave-one-material-out, or known-material")
-    parser.add_argument("--label", choices=["category", "material", "surface"],
+    parser.add_argument("--label", choices=LABELS,
                         help="override the config's label (e.g. surface: one class per texture)")
     parser.add_argument("--test-takes", type=nonneg_int, nargs="+", metavar="K",
                         help="known: test on these take numbers (LMT108: 9 10), train on the others")

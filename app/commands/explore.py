@@ -22,18 +22,24 @@ from app.argtypes import nonneg_int, output_file, positive_int
 from perception.atomic import HDF5_DATASET, PNG
 from reasoning.errors import ConfigError
 
+__all__ = ["EXPLORE_BACKENDS", "arm_explorations", "explorations", "register"]
+
+#: --backend: the signal model directly (bulk) or the simulated UR5 through the `Robot` interface.
+EXPLORE_BACKENDS = ("bulk", "arm")
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from app.force_data import PROCEDURES
     parser = subparsers.add_parser("explore", help="Kerzel's pressure / lateral-motion exploratory procedures "
                                                    "(seed 000) over a material -> HDF5 dataset")
     parser.add_argument("--material", required=True,
                         help="surface name (e.g. kerzel03_smooth_hard_plastic) or a Kerzel Table I ID (1-32)")
-    parser.add_argument("--procedure", choices=("pressure", "lateral", "both"), default="both",
+    parser.add_argument("--procedure", choices=PROCEDURES, default="both",
                         help="which HEP (default: both, one recording with 'pressure' and 'force_norm')")
     parser.add_argument("--repeats", type=positive_int, default=10, help="explorations (default: %(default)s)")
     parser.add_argument("--out", type=output_file(HDF5_DATASET), required=True, help="output dataset (.h5)")
     parser.add_argument("--seed", type=nonneg_int, default=0, help="seed (default: %(default)s)")
-    parser.add_argument("--backend", choices=("bulk", "arm"), default="bulk",
+    parser.add_argument("--backend", choices=EXPLORE_BACKENDS, default="bulk",
                         help="bulk signal model (default) or the simulated UR5 (PyBullet)")
     parser.add_argument("--no-feedback", action="store_true",
                         help="lateral motion at a fixed height, without the force threshold (Fig. 3 top)")

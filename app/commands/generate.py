@@ -90,6 +90,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from robots.sim.synthesis import DEFAULT_MODALITIES as SIM_MODALITIES
     p = subparsers.add_parser("generate", help="bulk simulated dataset of the surface catalog (HDF5)",
                               description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", type=output_file(HDF5_DATASET), required=True, help="HDF5 dataset to write (replaced atomically)")
@@ -104,7 +105,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--category", action="append", default=None,
                    help="only this category (repeat for several; default: all eight)")
     p.add_argument("--modalities", nargs="+", default=list(DEFAULT_MODALITIES),
-                   choices=["sound", "accel", "friction", "normal"],
+                   choices=SIM_MODALITIES,
                    help="modalities to store (default: %(default)s)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("--json", action="store_true", help="print a JSON summary")

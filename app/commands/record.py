@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 
 from app.argtypes import input_file, nonneg_int, output_file, positive_float, positive_int
+from robots import ROBOTS
 from perception.atomic import CAMERA_CALIBRATION, HDF5_DATASET, check_replaceable
 
 
@@ -215,7 +216,7 @@ def register(subparsers) -> None:
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     real = p.add_argument_group("real robot (ur_rtde; not yet run on hardware, docs/real_cell.md)")
-    real.add_argument("--robot", choices=["sim", "ur5"], default="sim",
+    real.add_argument("--robot", choices=ROBOTS, default="sim",
                       help="sim: PyBullet stands in (default); ur5: a real UR5 through ur_rtde")
     real.add_argument("--host", help="UR controller address (default: the cell file's)")
     real.add_argument("--cell", type=input_file, metavar="TOML", help="the real cell's file (default: policies/configs/real_ur5.toml)")

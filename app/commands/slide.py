@@ -20,6 +20,11 @@ import json
 from app.argtypes import positive_float, positive_int
 from app.commands.curl import add_common_arguments, pick_surface
 
+__all__ = ["PRIORS", "register"]
+
+#: --prior: the slides start from the perceived class belief, or flat over the classes.
+PRIORS = ("perceived", "flat")
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -30,7 +35,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--shots", type=positive_int, default=3, metavar="K", help="number of slides (default 3)")
     parser.add_argument("--material", metavar="CLASS",
                         help="prior: this class's friction (default: flat over the 8 classes)")
-    parser.add_argument("--prior", choices=["perceived", "flat"], default="perceived",
+    parser.add_argument("--prior", choices=PRIORS, default="perceived",
                         help="without --material: perceive the surface first (default) or start flat")
     parser.add_argument("--refine", action="store_true",
                         help="refine each release with simulated rollouts on the current belief")

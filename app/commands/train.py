@@ -111,6 +111,7 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from perception.distributed import BACKENDS
     parser = subparsers.add_parser("train", help="train the material classifier and save a checkpoint",
                                    description=__doc__)
     add_config_arguments(parser)
@@ -121,6 +122,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              "it can be fine-tuned with --init-from but not resumed)")
     parser.add_argument("--init-from", type=input_of(TORCH_CHECKPOINT), help="fine-tune from this pretrained checkpoint")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    parser.add_argument("--backend", choices=["auto", "gloo", "nccl"], default="auto",
+    parser.add_argument("--backend", choices=("auto", *BACKENDS), default="auto",
                         help="process-group backend under torchrun (auto: nccl with CUDA, else gloo)")
     parser.set_defaults(func=_train)

@@ -20,6 +20,7 @@ import json
 
 from app.argtypes import input_of, nonneg_int, output_file, positive_int
 from perception.atomic import FRICTION_MAP, TORCH_CHECKPOINT
+from policies.pipeline import MODES
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -36,7 +37,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="draw_unseen seed of the calibration materials (default %(default)s, reserved)")
     parser.add_argument("--probe-per-category", type=nonneg_int, default=6,
                         help="drawn materials per category the probe slide is calibrated on (0: no probe)")
-    parser.add_argument("--probe-mode", choices=["arm", "block"], default="arm",
+    parser.add_argument("--probe-mode", choices=MODES, default="arm",
                         help="how the calibration probes are delivered (default arm, as the main job)")
     parser.add_argument("--classifier", type=input_of(TORCH_CHECKPOINT), default=None, help="MTCNN checkpoint (default: the shipped one)")
     parser.add_argument("--json", action="store_true", help="print the fit's report as JSON")
