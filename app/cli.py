@@ -17,7 +17,7 @@ from reasoning.errors import CurlbotError
 
 import app.commands as _commands
 
-__all__ = ["build_parser", "main"]
+__all__ = ["build_parser", "given_flags", "main", "walk_actions"]
 
 DESCRIPTION = """\
 curlbot: a UR5 finds a sensing tool by camera, swipes it over an unknown surface, recognises
@@ -40,6 +40,27 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def walk_actions(parser: argparse.ArgumentParser, path: tuple = ()):
+    """(command path, action) of every argument of `parser` and of its subcommands, depth first."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from walk_actions(sub, path + (name,))
+        else:
+            yield path, action
+
+
+def given_flags(argv: list[str]) -> set[str]:
+    """The destinations of the arguments typed in `argv` (not those left at their defaults, even
+    when a typed value equals the default): `argv` parsed again with every default suppressed."""
+    parser = build_parser()
+    dests = set()
+    for _path, action in walk_actions(parser):
+        action.default = argparse.SUPPRESS
+        dests.add(action.dest)
+    return set(vars(parser.parse_args(argv))) & dests
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run `curlbot ARGV`; the exit code: 0 done, 2 a bad input (one line on stderr naming it,
     no traceback), 130 interrupted."""
@@ -48,6 +69,7 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:        # argparse refused a value (its message names the flag) or --help
         return exc.code if isinstance(exc.code, int) else 2
+    args.argv = list(sys.argv[1:] if argv is None else argv)    # as typed: --print-config tells flag from default
     name = " ".join(str(n) for n in (args.command, getattr(args, "action", None), getattr(args, "bench", None)) if n)
     try:
         result = args.func(args)

@@ -12,22 +12,28 @@ from __future__ import annotations
 
 from typing import Callable
 
-__all__ = ["lane_model", "run_sim_pipeline", "shooter", "sim_cell_factory"]
+__all__ = ["lane_model", "run_sim_pipeline", "shooter", "sim_cell_config", "sim_cell_factory"]
+
+
+def sim_cell_config(cfg, hook: Callable[[object], None] | None = None):
+    """The `robots.sim.cell.SimCellConfig` a `PipelineConfig` asks for: its surface (None: a
+    never-seen draw with the config's seed), seed, noise, delivery mode and calibration store, and
+    the material table's block; `hook(world)` once built (tests provoke faults with it)."""
+    from reasoning.properties import load_table
+    from robots.sim.cell import SimCellConfig
+
+    table = load_table(cfg.materials_path)
+    return SimCellConfig(surface=cfg.surface, seed=cfg.seed, noise=cfg.noise, mode=cfg.mode,
+                         block_alpha=table.block_alpha, block_mass_kg=table.block.mass_kg,
+                         block_size_m=table.block.size_m, calibration_path=cfg.calibration_path, hook=hook)
 
 
 def sim_cell_factory(cfg, hook: Callable[[object], None] | None = None):
-    """A zero-argument factory of the `robots.sim.cell.SimCell` a `PipelineConfig` asks for: its
-    surface (None: a never-seen draw with the config's seed), seed, noise, delivery mode and the
-    material table's block; `hook(world)` once built (tests provoke faults with it)."""
+    """A zero-argument factory of the `robots.sim.cell.SimCell` of `sim_cell_config(cfg, hook)`."""
     def build():
-        from reasoning.properties import load_table
-        from robots.sim.cell import SimCell, SimCellConfig
+        from robots.sim.cell import SimCell
 
-        table = load_table(cfg.materials_path)
-        return SimCell.build(SimCellConfig(
-            surface=cfg.surface, seed=cfg.seed, noise=cfg.noise, mode=cfg.mode,
-            block_alpha=table.block_alpha, block_mass_kg=table.block.mass_kg, block_size_m=table.block.size_m,
-            calibration_path=cfg.calibration_path, hook=hook))
+        return SimCell.build(sim_cell_config(cfg, hook))
 
     return build
 

@@ -104,6 +104,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--check", action="store_true",
                         help="validate the configuration, files, classifier / friction map / cell compatibility "
                              "and the plans that can be checked; move nothing (with --robot ur5: no connection)")
+    parser.add_argument("--print-config", action="store_true",
+                        help="print each effective setting of the job and where it came from (default, flag, "
+                             "cell file and section, material table); build and move nothing")
     real.add_argument("--dry-run", action="store_true",
                       help="connect, read the arm's state, check and print every planned motion; move nothing")
     real.add_argument("--yes", action="store_true",
@@ -138,6 +141,8 @@ def run(args: argparse.Namespace) -> int:
         raise CurlbotError("--sensor force with --robot ur5: the real force-only cell (an OptoForce driver "
                            "and its flange mount) is not integrated; nothing was sent to the robot. Run "
                            "--sensor force in simulation (--robot sim)")
+    if getattr(args, "print_config", False):
+        return run_print_config(args)
     if getattr(args, "check", False):
         return run_check(args)
     if args.robot == "ur5":
@@ -148,16 +153,23 @@ def run(args: argparse.Namespace) -> int:
     return run_given_class(args)
 
 
+#: `PipelineConfig` field <- the flag (argparse dest) it is made from; `_NEGATED` fields are the
+#: flag's opposite (--no-noise, --analytic, --no-probe). `--print-config` names its sources from it.
+PIPELINE_FLAGS = {"shot": "shot", "sensor": "sensor", "surface": "surface", "seed": "seed", "noise": "no_noise",
+                  "refine": "analytic", "mode": "mode", "target_distance_m": "target_distance",
+                  "min_confidence": "min_confidence", "calibration_path": "calibration",
+                  "classifier_path": "classifier", "materials_path": "materials", "video": "video",
+                  "friction": "friction", "probe": "no_probe"}
+_NEGATED = ("noise", "refine", "probe")
+
+
 def pipeline_config(args: argparse.Namespace):
     """The `PipelineConfig` of `curlbot curl`'s flags (the simulated main job's)."""
     from policies.pipeline import PipelineConfig
 
-    return PipelineConfig(shot=args.shot, sensor=args.sensor, surface=args.surface, seed=args.seed,
-                          noise=not args.no_noise, refine=not args.analytic, mode=args.mode,
-                          target_distance_m=args.target_distance, min_confidence=args.min_confidence,
-                          calibration_path=args.calibration, classifier_path=args.classifier,
-                          materials_path=args.materials, video=bool(args.video),
-                          friction=args.friction, probe=not args.no_probe)
+    kw = {name: getattr(args, dest) for name, dest in PIPELINE_FLAGS.items()}
+    kw.update({name: not kw[name] for name in _NEGATED}, video=bool(kw["video"]))
+    return PipelineConfig(**kw)
 
 
 def stage_printer(sensor: str, t0: float):
@@ -179,6 +191,20 @@ def stage_printer(sensor: str, t0: float):
                   f"{name}{again}", file=sys.stderr, flush=True)
 
     return progress
+
+
+def run_print_config(args: argparse.Namespace) -> int:
+    """`--print-config`: the job's settings and their sources (`app.job_config`); nothing built or moved."""
+    from app.job_config import job_settings
+
+    rows = job_settings(args)
+    if args.json:
+        print(json.dumps({"settings": [r.as_dict() for r in rows]}, indent=2, default=str))
+        return 0
+    width = max(len(r.name) for r in rows)
+    for r in rows:
+        print(f"{r.name:<{width}}  {r.value!s:<24}  {r.source}")
+    return 0
 
 
 def run_check(args: argparse.Namespace) -> int:

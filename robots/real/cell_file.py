@@ -26,7 +26,7 @@ from reasoning.errors import ConfigError
 from robots.cell import VIEW_CLEAR_Q, LaneView, NoiseModel, SwipeSettings, ToolGeometry
 from robots.real.config import DEVICE_SECTIONS, DevicesConfig
 
-__all__ = ["ALL_SECTIONS", "CELL_SECTIONS", "DEFAULT_COLORS", "DEFAULT_REAL_CELL", "RealCellConfig", "VIEW_CLEAR_Q",
+__all__ = ["ALL_SECTIONS", "CELL_SECTIONS", "SWIPE_SETTING_FIELDS", "DEFAULT_COLORS", "DEFAULT_REAL_CELL", "RealCellConfig", "VIEW_CLEAR_Q",
            "calibrate_latency_into", "load_real_cell", "store_release_latency"]
 
 DEFAULT_REAL_CELL = Path(__file__).resolve().parents[2] / "policies" / "configs" / "real_ur5.toml"
@@ -208,6 +208,12 @@ CELL_SECTIONS: dict[str, dict[str, str]] = {
                             "release_accel_mps2", "release_cruise_m", "max_release_speed_mps")},
     "moves": {k: k for k in ("move_speed_mps", "move_accel_mps2", "lift_m", "view_clear_q_rad")},
 }
+#: Which `RealCellConfig` field gives each `SwipeSettings` field (`RealCellConfig.swipe_settings`):
+#: where a swipe setting of the real job comes from (`curlbot curl --print-config`).
+SWIPE_SETTING_FIELDS: dict[str, str] = {
+    "speed_mps": "swipe_speed_mps", "accel_mps2": "swipe_accel_mps2", "distance_m": "swipe_distance_m",
+    "approach_m": "approach_m", "search_m": "search_m", "probe_mps": "probe_speed_mps",
+    "sound_offset_m": "sound_offset_m", "force_limit_n": "force_limit_n", "threshold_n": "contact_threshold_n"}
 _LANE_VIEW_KEYS = ("K", "dist", "width_px", "height_px", "fiducial_marker_m", "block_top_z_m", "fiducials", "colors")
 ALL_SECTIONS = tuple(CELL_SECTIONS) + ("noise", "lane_view") + DEVICE_SECTIONS
 

@@ -23,17 +23,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from app import argtypes
+from app.cli import walk_actions
 from tests.cli.conftest import digest, last_line, run_cli
 
 
 # ------------------------------------------------------------------ values
-def _walk(parser: argparse.ArgumentParser, path: tuple = ()):
-    for action in parser._actions:
-        if isinstance(action, argparse._SubParsersAction):
-            for name, sub in action.choices.items():
-                yield from _walk(sub, path + (name,))
-        else:
-            yield path, action
+_walk = walk_actions
 
 
 def _bad_values(typ) -> list[str]:

@@ -14,7 +14,7 @@ import argparse
 import ast
 from pathlib import Path
 
-from tests.cli.test_bad_inputs import _walk
+from app.cli import walk_actions as _walk
 
 _APP = Path(__file__).resolve().parents[2] / "app"
 

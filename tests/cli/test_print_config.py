@@ -1,0 +1,83 @@
+"""`curlbot curl --print-config` (issue 26 item 3): each effective setting of the job and where it
+came from; exits 0 having built and moved nothing (`nothing_runs`: no simulation, no cell, no
+connection to a real arm)."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+from robots.real.cell import DEFAULT_REAL_CELL
+from tests.cli.conftest import run_cli
+
+
+def _settings(argv, capsys) -> dict[str, dict]:
+    code, out, err = run_cli(["curl", "--print-config", "--json", *argv], capsys)
+    assert code == 0, err
+    return {s["name"]: s for s in json.loads(out)["settings"]}
+
+
+def test_a_flag_a_default_and_the_cell_the_job_builds_from_them(capsys, nothing_runs):
+    s = _settings(["--seed", "0", "--no-probe", "--mode", "block"], capsys)
+    # --seed 0 equals the default, yet it was typed: the source is the flag
+    assert s["pipeline.seed"] == {"name": "pipeline.seed", "value": 0, "source": "flag --seed"}
+    assert s["pipeline.probe"]["value"] is False and s["pipeline.probe"]["source"] == "flag --no-probe"
+    assert s["pipeline.shot"] == {"name": "pipeline.shot", "value": "raise", "source": "default"}
+    assert s["pipeline.friction"]["source"] == "default"
+    # the simulated cell is made from the job's settings and the material table
+    assert s["sim_cell.mode"] == {"name": "sim_cell.mode", "value": "block", "source": "pipeline.mode"}
+    assert s["sim_cell.block_mass_kg"]["value"] == 0.1
+    assert s["sim_cell.block_mass_kg"]["source"].endswith("reasoning/materials.toml [block] (default)")
+    assert s["swipe.speed_mps"]["value"] == 0.25 and s["swipe.speed_mps"]["source"].startswith("default")
+
+
+def test_an_edited_cell_file_names_itself_and_its_section(tmp_path, capsys, nothing_runs):
+    text = DEFAULT_REAL_CELL.read_text()
+    edited, n = re.subn(r"(?m)^swipe_speed_mps\s*=\s*[0-9.]+", "swipe_speed_mps = 0.2", text)
+    assert n == 1
+    # a cell file without force_limit_n: the cell's default, and the file named as lacking it
+    edited, n = re.subn(r"(?m)^force_limit_n\s*=.*\n", "", edited)
+    assert n == 1
+    cell = tmp_path / "cell.toml"
+    cell.write_text(edited)
+    s = _settings(["--robot", "ur5", "--cell", cell, "--host", "10.0.0.2"], capsys)
+    assert s["swipe.speed_mps"] == {"name": "swipe.speed_mps", "value": 0.2,
+                                    "source": f"cell file {cell} [swipe] swipe_speed_mps"}
+    assert s["cell.swipe_speed_mps"]["source"] == f"cell file {cell} [swipe] swipe_speed_mps"
+    assert s["swipe.force_limit_n"]["value"] == 10.0
+    assert s["swipe.force_limit_n"]["source"] == f"default (RealCellConfig; no force_limit_n in {cell} [swipe])"
+    assert s["cell.host"] == {"name": "cell.host", "value": "10.0.0.2", "source": "flag --host"}
+    assert s["pipeline.calibration_path"]["value"] == str(Path(tmp_path) / "curlbot_camera.json")
+    assert s["pipeline.calibration_path"]["source"] == "cell.camera_calibration"
+    # a flag the real job does not use is not reported as its source
+    s = _settings(["--robot", "ur5", "--cell", cell, "--mode", "block"], capsys)
+    assert s["pipeline.mode"] == {"name": "pipeline.mode", "value": "arm",
+                                  "source": "default (the job does not use --mode)"}
+
+
+def test_the_text_form_lists_the_same_settings(capsys, nothing_runs):
+    code, out, _ = run_cli(["curl", "--print-config", "--seed", "4"], capsys)
+    assert code == 0
+    rows = [line.split() for line in out.splitlines()]
+    assert ["pipeline.seed", "4", "flag", "--seed"] in rows
+    assert ["pipeline.shot", "raise", "default"] in rows
+    assert len(rows) == len(_settings(["--seed", "4"], capsys))
+
+
+def test_every_swipe_setting_of_the_real_cell_has_its_field():
+    """SWIPE_SETTING_FIELDS (what --print-config names as a swipe setting's source) is the map
+    `RealCellConfig.swipe_settings` uses: changing each named field changes that setting alone."""
+    import dataclasses
+
+    from robots.cell import SwipeSettings
+    from robots.real.cell import load_real_cell
+    from robots.real.cell_file import SWIPE_SETTING_FIELDS
+
+    assert set(SWIPE_SETTING_FIELDS) == {f.name for f in dataclasses.fields(SwipeSettings)}
+    cfg = load_real_cell()
+    base = cfg.swipe_settings()
+    for name, field in SWIPE_SETTING_FIELDS.items():
+        changed = dataclasses.replace(cfg, **{field: getattr(cfg, field) * 0.5}).swipe_settings()
+        diff = [f.name for f in dataclasses.fields(SwipeSettings) if getattr(changed, f.name) != getattr(base, f.name)]
+        assert diff == [name], (field, diff)
