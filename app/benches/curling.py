@@ -43,6 +43,7 @@ from tqdm import tqdm
 from app.argtypes import nonneg_int, positive_float, positive_int
 from policies.pipeline import MODES
 from reasoning import seeds as _seeds
+from reasoning.shots import SHOTS
 
 #: draw_unseen seed of the drawn surfaces and the shot-noise offset of their shots (reasoning/seeds.py)
 DRAWN_SEED = _seeds.family("bench curling, drawn").lo               # 30000
@@ -69,7 +70,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--drawn-per-category", type=nonneg_int, default=8,
                         help="drawn surfaces per class, spread over its friction range (default 8: 64 in all)")
     parser.add_argument("--drawn-shots", type=positive_int, default=1,
-                        help="shots of each type (slide, raise, takeout) per drawn surface (default 1)")
+                        help=f"shots of each type ({', '.join(SHOTS)}) per drawn surface (default 1)")
     parser.add_argument("--drawn-mode", choices=MODES, default="block",
                         help="delivery of the drawn-surface shots (default block)")
     parser.add_argument("--drawn-seed", type=nonneg_int, default=DRAWN_SEED,
@@ -107,7 +108,7 @@ def run(args: argparse.Namespace) -> dict:
     from reasoning.decision import choose_release, class_belief
     from reasoning.errors import InfeasibleShotError
     from reasoning.properties import default_table
-    from reasoning.shots import SHOTS, plan_for_speed, solve_release
+    from reasoning.shots import plan_for_speed, solve_release
     from robots.sim.surfaces import get_surface
 
     table = default_table()
@@ -304,7 +305,6 @@ def _drawn(args: argparse.Namespace, table, sheet, limits, noise, target: float)
     from reasoning.decision import choose_release, class_belief
     from robots.sim.lane import execute_shot
     from reasoning.errors import InfeasibleShotError
-    from reasoning.shots import SHOTS
     from robots.sim.surfaces import CATEGORIES
 
     k, reps = int(args.drawn_per_category), int(args.drawn_shots)

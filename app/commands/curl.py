@@ -65,7 +65,7 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "curl", help="the main job: perceive the surface, plan and play one shot (slide / raise / takeout)",
+        "curl", help=f"the main job: perceive the surface, plan and play one shot ({' / '.join(SHOTS)})",
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--shot", choices=SHOTS, default="raise",
                         help="slide: stop on the target; raise: bump a block onto the tee; "

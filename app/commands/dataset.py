@@ -69,7 +69,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("dataset", help="import recordings into HDF5, inspect a dataset",
                                    description=__doc__)
     sub = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
-    imp = sub.add_parser("import", help="import WAV / LMT108 / CSV recordings into an HDF5 dataset")
+    imp = sub.add_parser("import", help=f"import {' / '.join(k.upper() for k in IMPORT_KINDS)} recordings into an HDF5 dataset")
     imp.add_argument("kind", choices=IMPORT_KINDS, help="source layout")
     imp.add_argument("source", type=input_path, help="source folder (or CSV file)")
     imp.add_argument("--out", type=output_file(HDF5_DATASET), required=True, help="HDF5 dataset to write")
