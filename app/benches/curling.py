@@ -41,7 +41,9 @@ import numpy as np
 from tqdm import tqdm
 
 from app.argtypes import nonneg_int, positive_float, positive_int
+from policies.pipeline import MODES
 from reasoning import seeds as _seeds
+from reasoning.shots import SHOTS
 
 #: draw_unseen seed of the drawn surfaces and the shot-noise offset of their shots (reasoning/seeds.py)
 DRAWN_SEED = _seeds.family("bench curling, drawn").lo               # 30000
@@ -60,7 +62,7 @@ Z_BINS = (0.0, 0.5, 1.0, 1.5, 2.0)
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--trials", type=positive_int, default=30, help="shots per cell (default 30)")
-    parser.add_argument("--mode", choices=["arm", "block"], default="arm",
+    parser.add_argument("--mode", choices=MODES, default="arm",
                         help="arm: the SimUR5 delivers every shot (default); block: release state given")
     parser.add_argument("--surfaces", default="pvc_board,particleboard",
                         help="the class-mean reference rows: comma-separated catalog surface names "
@@ -68,8 +70,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--drawn-per-category", type=nonneg_int, default=8,
                         help="drawn surfaces per class, spread over its friction range (default 8: 64 in all)")
     parser.add_argument("--drawn-shots", type=positive_int, default=1,
-                        help="shots of each type (slide, raise, takeout) per drawn surface (default 1)")
-    parser.add_argument("--drawn-mode", choices=["arm", "block"], default="block",
+                        help=f"shots of each type ({', '.join(SHOTS)}) per drawn surface (default 1)")
+    parser.add_argument("--drawn-mode", choices=MODES, default="block",
                         help="delivery of the drawn-surface shots (default block)")
     parser.add_argument("--drawn-seed", type=nonneg_int, default=DRAWN_SEED,
                         help=f"draw_unseen seed of the drawn surfaces (default {DRAWN_SEED}; the family "
@@ -106,7 +108,7 @@ def run(args: argparse.Namespace) -> dict:
     from reasoning.decision import choose_release, class_belief
     from reasoning.errors import InfeasibleShotError
     from reasoning.properties import default_table
-    from reasoning.shots import SHOTS, plan_for_speed, solve_release
+    from reasoning.shots import plan_for_speed, solve_release
     from robots.sim.surfaces import get_surface
 
     table = default_table()
@@ -303,7 +305,6 @@ def _drawn(args: argparse.Namespace, table, sheet, limits, noise, target: float)
     from reasoning.decision import choose_release, class_belief
     from robots.sim.lane import execute_shot
     from reasoning.errors import InfeasibleShotError
-    from reasoning.shots import SHOTS
     from robots.sim.surfaces import CATEGORIES
 
     k, reps = int(args.drawn_per_category), int(args.drawn_shots)

@@ -35,7 +35,12 @@ import numpy as np
 from app.argtypes import fraction, input_file, input_of, nonneg_int, output_file, positive_float
 from perception.atomic import (CAMERA_CALIBRATION, MP4, PNG, TORCH_CHECKPOINT, check_replaceable, save_figure_png,
                                write_atomically)
+from policies.force_sensing import SENSORS
+from policies.pipeline import MODES
+from reasoning.fusion import FRICTION_SOURCES
+from reasoning.properties import CLASSES
 from reasoning.shots import SHOTS
+from robots import ROBOTS
 
 
 def add_common_arguments(parser: argparse.ArgumentParser) -> None:
@@ -43,7 +48,7 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the lane's surface from robots/sim/surfaces.py (default: a material "
                              "never seen in training, drawn with --seed from a category's prior; with "
                              "--material, a catalog surface of that class)")
-    parser.add_argument("--mode", choices=["arm", "block"], default="arm",
+    parser.add_argument("--mode", choices=MODES, default="arm",
                         help="arm: the SimUR5 delivers the block (default); block: the planned "
                              "release state is given to the block directly")
     parser.add_argument("--no-noise", action="store_true",
@@ -51,7 +56,7 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--materials", type=input_file, metavar="TOML",
                         help="material property table (default reasoning/materials.toml)")
     parser.add_argument("--seed", type=nonneg_int, default=0, help="surface draw and noise seed (default 0)")
-    parser.add_argument("--friction", choices=["class", "measured", "fused"], default="fused",
+    parser.add_argument("--friction", choices=FRICTION_SOURCES, default="fused",
                         help="what the friction belief is built from: class (the seed's table on the class "
                              "probabilities), measured (the swipe's friction map alone), fused (the class "
                              "prior x the swipe's likelihood; default). docs/curling.md, 'Perceived friction'")
@@ -60,16 +65,15 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "curl", help="the main job: perceive the surface, plan and play one shot (slide / raise / takeout)",
+        "curl", help=f"the main job: perceive the surface, plan and play one shot ({' / '.join(SHOTS)})",
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--shot", choices=list(SHOTS), default="raise",
+    parser.add_argument("--shot", choices=SHOTS, default="raise",
                         help="slide: stop on the target; raise: bump a block onto the tee; "
                              "takeout: knock a block out of the house (default raise)")
     parser.add_argument("--material", metavar="CLASS",
-                        help="skip perception and use this material class (wood, biodegradable, "
-                             "polymers, ceramics, glasses, stones, metals, composites); default: "
+                        help=f"skip perception and use this material class ({', '.join(CLASSES)}); default: "
                              "perceive it (camera, swipe, MTCNN)")
-    parser.add_argument("--sensor", choices=["xela", "force"], default="xela",
+    parser.add_argument("--sensor", choices=SENSORS, default="xela",
                         help="xela: the handheld XELA-Sound tool (camera locate, grasp, swipes, MTCNN; "
                              "default); force: a robot with only a 3-axis force sensor at the flange: "
                              "Kerzel's pressure + lateral HEPs and network")
@@ -90,7 +94,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="main job: skip the probe slide (block a slid ~0.1 m on the lane, its stop seen by "
                              "the lane camera, folded into the friction belief before the shot)")
     real = parser.add_argument_group("real robot (ur_rtde; not yet run on hardware)")
-    real.add_argument("--robot", choices=["sim", "ur5"], default="sim",
+    real.add_argument("--robot", choices=ROBOTS, default="sim",
                       help="sim: PyBullet stands in (default); ur5: a real UR5 through ur_rtde")
     real.add_argument("--host", help="UR controller address (default: the cell file's)")
     real.add_argument("--cell", type=input_file, metavar="TOML",
@@ -100,6 +104,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--check", action="store_true",
                         help="validate the configuration, files, classifier / friction map / cell compatibility "
                              "and the plans that can be checked; move nothing (with --robot ur5: no connection)")
+    parser.add_argument("--print-config", action="store_true",
+                        help="print each effective setting of the job and where it came from (default, flag, "
+                             "cell file and section, material table); build and move nothing")
     real.add_argument("--dry-run", action="store_true",
                       help="connect, read the arm's state, check and print every planned motion; move nothing")
     real.add_argument("--yes", action="store_true",
@@ -134,6 +141,8 @@ def run(args: argparse.Namespace) -> int:
         raise CurlbotError("--sensor force with --robot ur5: the real force-only cell (an OptoForce driver "
                            "and its flange mount) is not integrated; nothing was sent to the robot. Run "
                            "--sensor force in simulation (--robot sim)")
+    if getattr(args, "print_config", False):
+        return run_print_config(args)
     if getattr(args, "check", False):
         return run_check(args)
     if args.robot == "ur5":
@@ -144,16 +153,23 @@ def run(args: argparse.Namespace) -> int:
     return run_given_class(args)
 
 
+#: `PipelineConfig` field <- the flag (argparse dest) it is made from; `_NEGATED` fields are the
+#: flag's opposite (--no-noise, --analytic, --no-probe). `--print-config` names its sources from it.
+PIPELINE_FLAGS = {"shot": "shot", "sensor": "sensor", "surface": "surface", "seed": "seed", "noise": "no_noise",
+                  "refine": "analytic", "mode": "mode", "target_distance_m": "target_distance",
+                  "min_confidence": "min_confidence", "calibration_path": "calibration",
+                  "classifier_path": "classifier", "materials_path": "materials", "video": "video",
+                  "friction": "friction", "probe": "no_probe"}
+_NEGATED = ("noise", "refine", "probe")
+
+
 def pipeline_config(args: argparse.Namespace):
     """The `PipelineConfig` of `curlbot curl`'s flags (the simulated main job's)."""
     from policies.pipeline import PipelineConfig
 
-    return PipelineConfig(shot=args.shot, sensor=args.sensor, surface=args.surface, seed=args.seed,
-                          noise=not args.no_noise, refine=not args.analytic, mode=args.mode,
-                          target_distance_m=args.target_distance, min_confidence=args.min_confidence,
-                          calibration_path=args.calibration, classifier_path=args.classifier,
-                          materials_path=args.materials, video=bool(args.video),
-                          friction=args.friction, probe=not args.no_probe)
+    kw = {name: getattr(args, dest) for name, dest in PIPELINE_FLAGS.items()}
+    kw.update({name: not kw[name] for name in _NEGATED}, video=bool(kw["video"]))
+    return PipelineConfig(**kw)
 
 
 def stage_printer(sensor: str, t0: float):
@@ -175,6 +191,20 @@ def stage_printer(sensor: str, t0: float):
                   f"{name}{again}", file=sys.stderr, flush=True)
 
     return progress
+
+
+def run_print_config(args: argparse.Namespace) -> int:
+    """`--print-config`: the job's settings and their sources (`app.job_config`); nothing built or moved."""
+    from app.job_config import job_settings
+
+    rows = job_settings(args)
+    if args.json:
+        print(json.dumps({"settings": [r.as_dict() for r in rows]}, indent=2, default=str))
+        return 0
+    width = max(len(r.name) for r in rows)
+    for r in rows:
+        print(f"{r.name:<{width}}  {r.value!s:<24}  {r.source}")
+    return 0
 
 
 def run_check(args: argparse.Namespace) -> int:
