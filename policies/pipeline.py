@@ -332,17 +332,19 @@ def _top_and_notes(classes: list, probs_all: list, cfg: PipelineConfig, notes: l
 def _sense_until_confident(stage, classifier, cfg: PipelineConfig, notes: list, sense,
                            what: str, again: str) -> list[np.ndarray]:
     """Sense (`sense(k)` returns recording k), classify and average, once more while the top
-    class stays below `cfg.min_confidence` (at most `cfg.max_swipes` recordings); the class
-    probabilities of every recording, in order."""
-    probs_all: list[np.ndarray] = []
-    for k in range(cfg.max_swipes):
+    class stays below `cfg.min_confidence` (at most `cfg.max_swipes` recordings: the rule of
+    `policies.confidence`, shared with the friction map's calibration); the class probabilities
+    of every recording, in order."""
+    from policies.confidence import sense_until_confident
+
+    def classify(k: int) -> np.ndarray:
         rec = sense(k)
-        probs_all.append(np.asarray(stage("classify", lambda: classifier.predict_proba([rec])[0]), float))
-        probs = np.mean(probs_all, axis=0)
-        if probs.max() >= cfg.min_confidence or k + 1 == cfg.max_swipes:
-            break
-        notes.append(f"low confidence ({probs.max():.4f} < {cfg.min_confidence:.2f}) after {what} {k + 1}: {again}")
-    return probs_all
+        return stage("classify", lambda: classifier.predict_proba([rec])[0])
+
+    def unsure(n: int, top: float) -> None:
+        notes.append(f"low confidence ({top:.4f} < {cfg.min_confidence:.2f}) after {what} {n}: {again}")
+
+    return sense_until_confident(classify, cfg.min_confidence, cfg.max_swipes, unsure)
 
 
 def _same_signal_model(classifier, signal_model: str, retrain: str, where: str = "(given object)"):

@@ -8,9 +8,10 @@ the composition root, beside the other simulated training sets (`app.simdata.swi
 `perceive_bulk` swipes each surface as the main job does, with the bulk generator instead of
 the arm (same signal model, nominal kinematics; `app.simdata.swipes`): a first swipe, classified by
 the shipped MTCNN; a second one beside it, averaged in, when the top class stays below the
-pipeline's confidence threshold (0.6). What it keeps is what the robot knows: the class
-probabilities and each swipe's log friction ratio (`perception.friction`); the surface's true
-mu travels beside it for calibration labels and reports only.
+pipeline's confidence threshold (0.6), by the job's own rule (`policies.confidence`). What it
+keeps is what the robot knows: the class probabilities and each swipe's log friction ratio
+(`perception.friction`); the surface's true mu travels beside it for calibration labels and
+reports only.
 
 Calibration materials (`calibration_surfaces`): the 52 catalog surfaces plus `per_category`
 materials per category drawn with `draw_unseen(category, n, seed=CALIBRATION_DRAW_SEED)`.
@@ -89,8 +90,9 @@ def perceive_bulk(surfaces: Sequence, classifier, seed: int, *, takes: int = 2, 
     """Bulk-swipe each surface `takes` times (seed `seed`), classify, and combine as the pipeline
     does (module doc). All swipes' log ratios are kept in `all_log_ratios` (the map's fit uses
     every swipe); the used ones in `log_ratios`."""
-    from perception.friction import friction_ratio, slip_index
     from app.simdata.swipes import generate
+    from perception.friction import friction_ratio, slip_index
+    from policies.confidence import sense_until_confident
 
     classes = tuple(classifier.classes)
     out: list[PerceivedSurface] = []
@@ -105,11 +107,9 @@ def perceive_bulk(surfaces: Sequence, classifier, seed: int, *, takes: int = 2, 
         for j, (s, rs) in enumerate(zip(chunk, recs)):
             lrs = [float(np.log(friction_ratio(r))) for r in rs]
             slips = [slip_index(r) for r in rs]
-            used = 1
-            p = probs[j, 0]
-            while p.max() < min_confidence and used < takes:
-                used += 1
-                p = probs[j, :used].mean(axis=0)
+            # the job's rule (policies.confidence): a second swipe only while the first leaves it unsure
+            taken = sense_until_confident(lambda k, j=j: probs[j, k], min_confidence, takes)
+            used, p = len(taken), np.mean(taken, axis=0)
             out.append(PerceivedSurface(s.name, s.category, float(s.mu_kinetic), classes, tuple(map(float, p)),
                                         tuple(lrs[:used]), float(np.mean(lrs[:used])), float(np.mean(slips[:used])),
                                         used, tuple(lrs), dt))
