@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import hashlib
 import json
 import time
 from pathlib import Path
@@ -38,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from app.argtypes import output_dir, positive_int
+from app.benches.store import ResultStore, digest
 
 NAME = "lmt-sound"
 HELP = "LMT108 real sound: known-material and leave-one-material-out, network (seeds) vs classical baselines"
@@ -95,28 +95,10 @@ def _limit_takes(split, recs, takes: int | None):
 
 # -- results on disk ------------------------------------------------------------------------------
 
-class _Store:
-    """One JSON file per finished cell under `root`; the id carries a hash of what decides it."""
-
-    def __init__(self, root: Path, fresh: bool):
-        self.root = root
-        self.root.mkdir(parents=True, exist_ok=True)
-        self.fresh = fresh
-        self.reused = 0
-
-    def get(self, cell_id: str, compute):
-        from perception.atomic import write_text_atomically
-        path = self.root / f"{cell_id}.json"
-        if path.exists() and not self.fresh:
-            self.reused += 1
-            return json.loads(path.read_text())
-        value = compute()
-        write_text_atomically(path, json.dumps(value))
-        return value
-
-
-def _digest(*parts) -> str:
-    return hashlib.sha1(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:10]
+def _cell(store: ResultStore, cell_id: str, compute) -> dict:
+    """One (protocol, model, seed, fold) cell: `<results>/<cell_id>.json`, the id (which ends in a
+    digest of the recordings and the config) as its key."""
+    return store.get(f"{cell_id}.json", cell_id, compute)
 
 
 def _cell_config(cfg) -> dict:
@@ -193,8 +175,9 @@ def run(args: argparse.Namespace) -> dict:
     args.refit = base.refit  # the recipe's choice unless --refit/--no-refit departs from it
     seeds = recipe_seeds(base)
     feats = compute_features(recs, base.modalities, base.features, args.progress)
-    store = _Store(Path(args.results), args.fresh)
-    data_key = _digest(sorted(r.name for r in recs))
+    store = ResultStore(Path(args.results), not args.fresh)
+    store.root.mkdir(parents=True, exist_ok=True)   # the pretraining checkpoint is written there too
+    data_key = digest(sorted(r.name for r in recs))
     out: dict = {"data": str(folder), "recordings": len(recs), "textures": len({r.surface for r in recs}),
                  "materials": len({r.material for r in recs}), "categories": len({r.category for r in recs}),
                  "config": "tiny" if args.tiny else args.config, "seeds": seeds, "results_dir": str(store.root),
@@ -210,15 +193,15 @@ def run(args: argparse.Namespace) -> dict:
                      "majority": float(max(labels.count(l) for l in set(labels)) / len(labels)), "baselines": {}}
         for name in BASELINES:
             bcfg = dataclasses.replace(cfg, model=name, model_params={})
-            key = _digest(data_key, _cell_config(bcfg))
-            cells = [store.get(f"{protocol}__{name}__{_safe(sp.name)}__{key}",
-                               lambda sp=sp: _run_fold(recs, feats, bcfg, sp, 0, False)) for sp in splits]
+            key = digest(data_key, _cell_config(bcfg))
+            cells = [_cell(store, f"{protocol}__{name}__{_safe(sp.name)}__{key}",
+                           lambda sp=sp: _run_fold(recs, feats, bcfg, sp, 0, False)) for sp in splits]
             row["baselines"][name] = _pooled(cells, labels)["accuracy_mean"]
         row["best_baseline"] = max(row["baselines"], key=row["baselines"].get)
         if not args.baselines_only:
-            key = _digest(data_key, _cell_config(cfg), args.refit)
-            cells = [store.get(f"{protocol}__network__seed{seed}__{_safe(sp.name)}__{key}",
-                               lambda sp=sp, seed=seed: _run_fold(recs, feats, cfg, sp, seed, args.refit))
+            key = digest(data_key, _cell_config(cfg), args.refit)
+            cells = [_cell(store, f"{protocol}__network__seed{seed}__{_safe(sp.name)}__{key}",
+                           lambda sp=sp, seed=seed: _run_fold(recs, feats, cfg, sp, seed, args.refit))
                      for seed in seeds for sp in splits]
             row["network"] = {"model": cfg.model, "refit": bool(args.refit), **_pooled(cells, labels)}
             best = row["baselines"][row["best_baseline"]]
@@ -247,11 +230,11 @@ def _targets(protocols: dict) -> dict:
     return t
 
 
-def _pretrain_rows(args, recs, feats, base, store: _Store, data_key: str) -> dict:
+def _pretrain_rows(args, recs, feats, base, store: ResultStore, data_key: str) -> dict:
     """Simulation -> real: one pretrained checkpoint, fine-tuned per LOMO fold with 2, 5, all takes."""
     from perception.training import labels_of, train
 
-    ckpt = Path(args.results) / f"pretrained_sim_{_digest(base.to_dict(), args.sim_takes, args.tiny)}.pt"
+    ckpt = Path(args.results) / f"pretrained_sim_{digest(base.to_dict(), args.sim_takes, args.tiny)}.pt"
     t0 = time.perf_counter()
     info: dict = {"checkpoint": str(ckpt)}
     if not ckpt.exists() or args.fresh:
@@ -281,12 +264,12 @@ def _pretrain_rows(args, recs, feats, base, store: _Store, data_key: str) -> dic
         splits = [_limit_takes(sp, recs, takes) for sp in _splits("lomo", recs)]
         for kind, init in (("scratch", None), ("pretrained", ckpt)):
             if init is None and takes is None:  # the LOMO protocol's own seed-0 folds
-                key = _digest(data_key, _cell_config(cfg), args.refit)
+                key = digest(data_key, _cell_config(cfg), args.refit)
                 ids = [f"lomo__network__seed0__{_safe(sp.name)}__{key}" for sp in splits]
             else:
-                key = _digest(data_key, _cell_config(cfg), args.refit, kind, str(ckpt.name) if init else None)
+                key = digest(data_key, _cell_config(cfg), args.refit, kind, str(ckpt.name) if init else None)
                 ids = [f"pretrain__{kind}__takes{tag}__{_safe(sp.name)}__{key}" for sp in splits]
-            cells = [store.get(cid, lambda sp=sp, init=init: _run_fold(recs, feats, cfg, sp, 0, args.refit, init))
+            cells = [_cell(store, cid, lambda sp=sp, init=init: _run_fold(recs, feats, cfg, sp, 0, args.refit, init))
                      for cid, sp in zip(ids, splits)]
             rows[f"takes_{tag}_{kind}"] = _pooled(cells, labels)["accuracy_mean"]
     return {"pretraining": info, "lomo_accuracy_seed0": rows}

@@ -39,21 +39,21 @@ within 1 cm at shots 1, 2 and 3.
 
 Every result is written as it finishes under `--out-dir` (one JSON per perceived surface, per
 probe, per (row, trial), per PRODUCT run and per slide task, atomically) and `--resume` reuses the stored ones
-made with the same classifier, friction map, code and setting, running only the missing ones.
+made with the same classifier, friction map, code and setting, running only the missing ones
+(`app.benches.store.ResultStore`, the benches' one resume cache).
 `--tiny` is the CI setting.
 """
 
 from __future__ import annotations
 
 import argparse
-import hashlib
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 
 from app.argtypes import input_of, nonneg_int, output_dir, positive_int
+from app.benches.store import ResultStore, sha_files
 from perception.atomic import FRICTION_MAP
 from policies.pipeline import MODES
 from reasoning import seeds as _seeds
@@ -125,41 +125,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 # ---------------------------------------------------------------------------- storage
-def _sha_files(paths) -> str:
-    h = hashlib.sha256()
-    for p in paths:
-        p = Path(p)
-        h.update(p.name.encode())
-        h.update(p.read_bytes() if p.exists() else b"(missing)")
-    return h.hexdigest()[:16]
-
-
-class _Store:
-    """One JSON per result under `root`, keyed: a stored result is reused only for the same key."""
-
-    def __init__(self, root: Path, key: dict, resume: bool):
-        self.root, self.key, self.resume = root, key, resume
-        self.reused = self.ran = 0
-
-    def get(self, rel: str, make, kind: str = "trial"):
-        from perception.atomic import write_bytes_atomically
-
-        path = self.root / rel
-        key = self.key[kind]
-        if self.resume and path.exists():
-            try:
-                stored = json.loads(path.read_text())
-                if stored.get("key") == key:
-                    self.reused += 1
-                    return stored["result"]
-            except (OSError, ValueError, KeyError):
-                pass
-        result = make()
-        write_bytes_atomically(path, json.dumps({"key": key, "result": result}, default=float).encode())
-        self.ran += 1
-        return result
-
-
 # ---------------------------------------------------------------------------- beliefs
 def _belief(row: str, ps: dict, probe: dict | None, fmodel, table):
     """The row's `PerceivedFriction` for one perceived surface (oracles read truth on purpose)."""
@@ -202,7 +167,7 @@ def _perception_figures(items: list[tuple[str, float, object]]) -> dict:
 
 
 # ---------------------------------------------------------------------------- the PRODUCT row
-def _product_row(args, store: _Store, pool: list, n_product: int, clf, map_path: Path) -> dict:
+def _product_row(args, store: ResultStore, key: dict, pool: list, n_product: int, clf, map_path: Path) -> dict:
     """The main job itself (`app.benches.pipeline.run_trial`: `run_pipeline` on a simulated cell
     of the material: the arm's own swipes through the cell's record path, the probe, arm-mode
     rollouts, the shot, success by the lane camera's verdict) on the first `n_product` surfaces
@@ -224,7 +189,7 @@ def _product_row(args, store: _Store, pool: list, n_product: int, clf, map_path:
             def make(t=t, s=s) -> dict:
                 return run_trial(t, "xela", clf, "fused", True, surface=s,
                                  friction_map_path=str(map_path) if args.friction_map else None)
-            recs.append(store.get(f"product/{shot}_{i:03d}.json", make, "product"))
+            recs.append(store.get(f"product/{shot}_{i:03d}.json", key["product"], make))
         done = [r for r in recs if r["status"] == "done"]
         for r in done:
             items.append((r["category"], r["mu_true"], r["mu_belief_median"], r["mu_interval_90"]))
@@ -294,14 +259,14 @@ def run(args: argparse.Namespace) -> dict:
         "perception" / "weights" / "friction_map.json"
     setting = {k: getattr(args, k) for k in ("per_category", "shot_trials", "slide_shots", "mode", "refine_mode",
                                              "seed", "ooc_seed")}
-    k_perc = {"classifier_sha256": _sha_files([DEFAULT_CHECKPOINT]), "seed": args.seed,
-              "code_sha256": _sha_files([_ROOT / p for p in _PERCEPTION_CODE]), "version": _VERSION["perception"]}
-    k_probe = {**k_perc, "friction_map_sha256": _sha_files([map_path]), "mode": args.mode,
-               "shot_code_sha256": _sha_files([_ROOT / p for p in _SHOT_CODE]), "version": _VERSION["probe"]}
+    k_perc = {"classifier_sha256": sha_files([DEFAULT_CHECKPOINT]), "seed": args.seed,
+              "code_sha256": sha_files([_ROOT / p for p in _PERCEPTION_CODE]), "version": _VERSION["perception"]}
+    k_probe = {**k_perc, "friction_map_sha256": sha_files([map_path]), "mode": args.mode,
+               "shot_code_sha256": sha_files([_ROOT / p for p in _SHOT_CODE]), "version": _VERSION["probe"]}
     from app.benches.pipeline import fingerprint
     # a PRODUCT trial is the whole main job: any code of the four rooms, the checkpoint, the map
     # and which surfaces (seed, pool size, trials per shot) make its result
-    k_product = {**fingerprint("xela"), "friction_map_sha256": _sha_files([map_path]),
+    k_product = {**fingerprint("xela"), "friction_map_sha256": sha_files([map_path]),
                  "setting": {k: setting[k] for k in ("per_category", "shot_trials", "seed")},
                  "version": _VERSION["product"]}
     key = {"perception": k_perc, "probe": k_probe,
@@ -310,7 +275,7 @@ def run(args: argparse.Namespace) -> dict:
     if out_dir.exists() and any(out_dir.rglob("*.json")) and not (args.resume or args.fresh):
         raise ConfigError(f"{out_dir} holds results of an earlier run; pass --resume to reuse them (only the "
                           "missing ones run) or --fresh to overwrite them")
-    store = _Store(out_dir, key, args.resume)
+    store = ResultStore(out_dir, args.resume)
 
     # ---- materials, checked against what the classifier and the map were fitted on
     per_cat = {c: S.draw_unseen(c, args.per_category, args.seed) for c in S.CATEGORIES}
@@ -329,7 +294,7 @@ def run(args: argparse.Namespace) -> dict:
         return perceive_bulk([s], clf, seed=args.seed + 17 + 7919 * idx)[0].as_dict()
 
     t0 = time.perf_counter()
-    perceived = {s.name: store.get(f"perception/{s.name}.json", lambda idx=idx, s=s: perceive(idx, s), "perception")
+    perceived = {s.name: store.get(f"perception/{s.name}.json", key["perception"], lambda idx=idx, s=s: perceive(idx, s))
                  for idx, s in enumerate(pool + ooc)}
     timings["perception_s"] = time.perf_counter() - t0
 
@@ -349,7 +314,7 @@ def run(args: argparse.Namespace) -> dict:
     if not args.no_probe:
         t0 = time.perf_counter()
         for idx, s in enumerate(pool):
-            probes[s.name] = store.get(f"probe/{s.name}.json", lambda idx=idx, s=s: do_probe(idx, s), "probe")
+            probes[s.name] = store.get(f"probe/{s.name}.json", key["probe"], lambda idx=idx, s=s: do_probe(idx, s))
         timings["probes_s"] = time.perf_counter() - t0
 
     # ---- perception columns
@@ -398,7 +363,7 @@ def run(args: argparse.Namespace) -> dict:
                     return res.as_dict()
                 except InfeasibleShotError as exc:
                     return {"infeasible": str(exc)[:200]}
-            r = store.get(f"probe_ooc/{s.name}.json", ooc_probe, "probe")
+            r = store.get(f"probe_ooc/{s.name}.json", key["probe"], ooc_probe)
             if "infeasible" not in r:
                 probed.append((kind, mu, pf.with_probe(r["release_v_mps"], r["distance_m"], r["sigma_m"], r["bias_m"])))
         pfig = _perception_figures(probed)
@@ -435,7 +400,7 @@ def run(args: argparse.Namespace) -> dict:
     for k, shot in enumerate(args.shots):
         surfaces_k = [pool[(k * args.shot_trials + i) % len(pool)] for i in range(args.shot_trials)]
         for row in rows:
-            recs = [store.get(f"shots/{row}/{shot}_{i:03d}.json", lambda row=row, shot=shot, i=i, s=s: trial(row, shot, i, s))
+            recs = [store.get(f"shots/{row}/{shot}_{i:03d}.json", key["trial"], lambda row=row, shot=shot, i=i, s=s: trial(row, shot, i, s))
                     for i, s in enumerate(surfaces_k)]
             trial_recs[(row, shot)] = recs
             errs = [abs(r["error_m"]) for r in recs if np.isfinite(r["error_m"])]
@@ -452,7 +417,7 @@ def run(args: argparse.Namespace) -> dict:
 
     # ---- PRODUCT: the main job itself on the first n_product surfaces of each shot's trials
     t0 = time.perf_counter()
-    product_out = _product_row(args, store, pool, n_product, clf, map_path)
+    product_out = _product_row(args, store, key, pool, n_product, clf, map_path)
     timings["product_s"] = time.perf_counter() - t0
     for shot, fig in product_out.get("shots", {}).items():
         # the bench's fused + probe row on the very same surfaces, for a like-for-like comparison
@@ -475,7 +440,7 @@ def run(args: argparse.Namespace) -> dict:
                                              args.slide_shots, beliefs[("fused", s.name)].belief, setup=setup,
                                              seed=args.seed + 40_000 + i)
                 return {"surface": s.name, "category": s.category, "errors_m": [st.error_m for st in steps]}
-            res.append(store.get(f"slides/{i:03d}.json", task))
+            res.append(store.get(f"slides/{i:03d}.json", key["trial"], task))
         slide_out = {"surfaces": len(res), "start": "fused belief (no probe: each slide is one)",
                      "within_1cm_at_shot": {str(k + 1): float(np.mean([abs(r["errors_m"][k]) <= 0.01 for r in res]))
                                             for k in range(args.slide_shots)},

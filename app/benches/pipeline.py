@@ -12,7 +12,7 @@ other) are kept apart and labelled: they say how the job does on what the model 
 not on a user's surface.
 
 Every trial's result is written as it finishes (one JSON file per trial under `--out-dir`,
-atomically: `perception.atomic`); `--resume` reruns only the trials whose file is missing or
+atomically: `app.benches.store.ResultStore`); `--resume` reruns only the trials whose file is missing or
 was made by other code or another checkpoint (`fingerprint`), and reuses the stored results of
 the others, so their figures are identical. Per shot type and per kind (never seen / trained):
 success (judged from the lane camera's measurement), mean |error|, classification accuracy,
@@ -27,8 +27,6 @@ them side by side (`side_by_side`). The classifier of each branch is loaded once
 from __future__ import annotations
 
 import argparse
-import hashlib
-import json
 import re
 import time
 from collections.abc import Mapping
@@ -38,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from app.argtypes import nonneg_int, output_dir, positive_int
+from app.benches.store import ResultStore, sha_files
 from policies.force_sensing import SENSORS
 from reasoning import seeds as _seeds
 from reasoning.fusion import FRICTION_SOURCES
@@ -243,14 +242,6 @@ def training_materials(classifier, sensor: str = "xela", friction_map=None, prob
 
 
 # ---------------------------------------------------------------------------- results on disk
-def _sha(paths) -> str:
-    h = hashlib.sha256()
-    for p in paths:
-        h.update(str(p.relative_to(_ROOT)).encode())
-        h.update(p.read_bytes())
-    return h.hexdigest()[:16]
-
-
 def fingerprint(sensor: str) -> dict:
     """What a stored trial must have been made with to be reused by --resume: the sensor's
     checkpoint (sha256 of the file) and the code of robots/, perception/, reasoning/, policies/."""
@@ -261,30 +252,17 @@ def fingerprint(sensor: str) -> dict:
     code = sorted(p for d in _CODE_DIRS for ext in ("*.py", "*.toml") for p in (_ROOT / d).rglob(ext)
                   if "__pycache__" not in p.parts)
     return {"checkpoint": str(Path(ckpt).name),
-            "checkpoint_sha256": _sha([Path(ckpt)]) if Path(ckpt).exists() else None,
-            "code_sha256": _sha(code)}
+            "checkpoint_sha256": sha_files([Path(ckpt)], _ROOT) if Path(ckpt).exists() else None,
+            "code_sha256": sha_files(code, _ROOT)}
 
 
-def _trial_path(out_dir: Path, sensor: str, trial: Trial) -> Path:
-    return out_dir / sensor / trial.shot / f"{trial.kind}_{trial.index:04d}.json"
+def _trial_path(sensor: str, trial: Trial) -> str:
+    """Where a trial's result is stored, relative to --out-dir."""
+    return f"{sensor}/{trial.shot}/{trial.kind}_{trial.index:04d}.json"
 
 
 def _key(trial: Trial, sensor: str, fp: dict) -> dict:
     return {"trial": asdict(trial), "sensor": sensor, **fp}
-
-
-def _load(path: Path, key: dict) -> dict | None:
-    """The stored result at `path` if it was made for exactly `key`, else None."""
-    try:
-        stored = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-    return stored.get("result") if stored.get("key") == key else None
-
-
-def _write(path: Path, key: dict, result: dict) -> None:
-    from perception.atomic import write_bytes_atomically
-    write_bytes_atomically(path, json.dumps({"key": key, "result": result}, indent=1, default=float).encode())
 
 
 # ---------------------------------------------------------------------------- one trial
@@ -386,7 +364,7 @@ def run(args: argparse.Namespace) -> dict:
     trials = plan_trials(shots, args.trials, args.trained_trials, args.seed)
     if args.resume and args.fresh:
         raise ConfigError("--resume and --fresh exclude each other: reuse the finished trials, or rerun them all")
-    if not (args.resume or args.fresh) and any(_trial_path(out_dir, s, t).exists() for s in sensors for t in trials):
+    if not (args.resume or args.fresh) and any((out_dir / _trial_path(s, t)).exists() for s in sensors for t in trials):
         raise ConfigError(f"--out-dir {out_dir} already holds results of these trials; pass --resume to run only "
                           "the missing ones, --fresh to rerun them all, or another --out-dir")
     per: dict = {s: {} for s in sensors}
@@ -401,7 +379,7 @@ def run(args: argparse.Namespace) -> dict:
         fp = {**fingerprint(sensor), "friction": args.friction, "probe": not args.no_probe}
         records: dict[tuple, list] = {}
         excluded: dict[tuple, list] = {}
-        reused = ran = 0
+        store = ResultStore(out_dir, args.resume)
         bar = tqdm(total=len(trials), desc=f"pipeline trials ({sensor})", unit="run")
         for t in trials:
             surface = trial_surface(t)
@@ -411,23 +389,21 @@ def run(args: argparse.Namespace) -> dict:
                     {"index": t.index, "seed": t.seed, "surface": t.surface, "why": overlap})
                 bar.update(1)
                 continue
-            path, key = _trial_path(out_dir, sensor, t), _key(t, sensor, fp)
-            result = _load(path, key) if args.resume else None
-            if result is None:
+
+            def make(t=t, overlap=overlap) -> dict:
                 result = run_trial(t, sensor, classifier, args.friction, not args.no_probe)
                 if t.kind == "trained":
                     result["in_training"] = overlap is not None
-                _write(path, key, result)
-                ran += 1
-            else:
-                reused += 1
+                return result
+
+            result = store.get(_trial_path(sensor, t), _key(t, sensor, fp), make)
             records.setdefault((t.shot, t.kind), []).append(result)
             bar.update(1)
         bar.close()
         for shot in shots:
             per[sensor][shot] = {k: summarise(records.get((shot, k), []), k, excluded.get((shot, k), []))
                                  for k in KINDS}
-        meta[sensor] = {"ran": ran, "reused": reused, "training_materials_from": trained.source,
+        meta[sensor] = {"ran": store.ran, "reused": store.reused, "training_materials_from": trained.source,
                         "training_materials": len(trained.names), **fp}
     note = ("headline = never_seen (materials drawn fresh, every category equally often, one seed and "
             "surface per trial); trained = catalog surfaces, apart. Success is judged from the lane "

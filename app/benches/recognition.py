@@ -142,8 +142,9 @@ def oracle_logits(model, surfaces, full: bool) -> np.ndarray:
 
 # ---------------------------------------------------------------------------- the sets
 def _sha_files(paths) -> str:
-    from app.benches.physics import _sha_files as sha
-    return sha([_ROOT / p for p in paths])
+    """`sha_files` of these repository-relative paths (file names hashed, as the stored keys were)."""
+    from app.benches.store import sha_files
+    return sha_files([_ROOT / p for p in paths])
 
 
 def _bulk_set(path: Path, per_category: int, takes: int, seed: int, resume: bool, progress: bool) -> list:
@@ -294,7 +295,7 @@ def _plots(result: dict, store_logits: dict, ys: dict, plot_dir: Path) -> list[s
 def run(args: argparse.Namespace) -> dict:
     import torch
 
-    from app.benches.physics import _Store
+    from app.benches.store import ResultStore
     from app.benches.shipped_model import RECIPE, expected_signal_model
     from app.commands.generate import generate_surfaces
     from perception.evaluation import network_logits, recalibrate
@@ -362,7 +363,7 @@ def run(args: argparse.Namespace) -> dict:
     key = {"logits": {"checkpoint_sha256": _sha_files([DEFAULT_CHECKPOINT.relative_to(_ROOT)]),
                       "sim_code": _sha_files(_SIM_CODE), "model_code": _sha_files(_MODEL_CODE),
                       "setting": setting, "version": _VERSION}}
-    store = _Store(out_dir / "results", key, not args.fresh)
+    store = ResultStore(out_dir / "results", not args.fresh)
     fitted: dict = {}
     train_info: dict = {}
 
@@ -401,7 +402,7 @@ def run(args: argparse.Namespace) -> dict:
     t0 = time.perf_counter()
     for m in MODELS:
         for name in recs:
-            stored[(m, name)] = store.get(f"{m}/{set_ids[name]}.json", lambda m=m, name=name: logits_of(m, name), "logits")
+            stored[(m, name)] = store.get(f"{m}/{set_ids[name]}.json", key["logits"], lambda m=m, name=name: logits_of(m, name))
     timings["scoring_s"] = round(time.perf_counter() - t0, 1)
 
     # ---- figures: accuracy, per category, confusion, ECE before/after recalibration

@@ -99,5 +99,5 @@ def test_pretraining_on_the_simulated_catalog_then_fine_tuning_per_fold(tmp_path
     ck = torch.load(pre["pretraining"]["checkpoint"], weights_only=False)
     assert len(ck["classes"]) == 8 and ck["info"]["provenance"]["signal_model"] not in ("none", None)
     # the fine-tuned folds trained on 2 takes of each training material
-    cell = json.loads(next((tmp_path / "runs").glob("pretrain__pretrained__takes2__*")).read_text())
+    cell = json.loads(next((tmp_path / "runs").glob("pretrain__pretrained__takes2__*")).read_text())["result"]
     assert len(cell["classes"]) == 3 and len(cell["test"]) in (10, 20)
