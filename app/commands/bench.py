@@ -2,6 +2,7 @@
 
 Each benchmark is a module in `app/benches/` with `NAME`, `HELP`, `add_arguments(parser)` and
 `run(args) -> dict`; the dict is printed as JSON with `--json`, else as an aligned table.
+(`app/benches/store.py`, the benches' resume cache, is not a bench.)
 """
 
 from __future__ import annotations
