@@ -21,8 +21,9 @@ their samples live on one clock, the host's `time.monotonic()` (robots/real/cloc
   "accel": no accelerometer driver exists; it is absent and `meta["absent"]` says so.
 - `shoot(plan, seed=...)`: checks the controller (speed slider, safety mode) and the release
   latency, plans every motion first (IK of the approach and grasp, `robots.planning.plan_line`
-  for the release line with the jaw-centre TCP), grasps block a at the lane's grasp point,
-  runs `timed_release` leading the release by the gripper's measured latency, moves the arm
+  for the release line with the jaw-centre TCP), then grasps block a at the lane's grasp point and
+  runs `timed_release` from the plan's `t_release_s`, led by the gripper's measured latency
+  (`robots.shot.deliver_release`, the delivery the simulated lane shares), moves the arm
   out of the lane camera's view (`robots.cell.clear_view`) and returns a `ShotLog` with the
   lane camera's image and the cell file's `LaneView`.
 - reduced-speed mode (`[robot] reduced_speed = true` or `--reduced-speed`): every commanded
@@ -431,9 +432,8 @@ class RealCell:
         the grasp (`plan_line`: the plan's speed and ramp, joint limits along the whole line) and
         the release command time, led by the gripper's measured latency. Raises `SafetyError` /
         `IKError` naming the binding check."""
-        from reasoning.shots import release_line
         from robots.limits import check_speed, check_tcp_target
-        from robots.planning import plan_line
+        from robots.shot import plan_release_line
 
         c, robot = self.config, self.robot
         R_down = robot.kin.fk(robot.model.q_home)[:3, :3]
@@ -447,27 +447,36 @@ class RealCell:
             check_speed(speed, c.move_accel_mps2, robot.limits)
             q = reachable_or_raise(robot.kin, T, q, what)
         v = float(plan.v_r_mps)
-        a = float(getattr(plan, "accel_mps2", c.release_accel_mps2))
         vmax = min(c.max_release_speed_mps, robot.limits.tcp_speed_max_mps)
         if not (math.isfinite(v) and 0 < v <= vmax + 1e-9):
             raise SafetyError(f"release speed {v!r} m/s outside (0, {vmax}] m/s ([lane] max_release_speed_mps, "
                               "the arm's TCP speed limit); nothing moved")
-        distance, t_line = release_line(v, a, c.release_cruise_m)
-        traj = plan_line(robot.kin, q, direction=(1.0, 0.0, 0.0), distance_m=distance, speed_mps=v,
-                         accel_mps2=a, dt_s=1.0 / 500.0, limits=robot.limits)
+        line = self._release_line(plan)
+        traj, distance, t_r, t_cmd = plan_release_line(robot.kin, q, line, robot.limits)
         for T in traj.T_tcp[:: max(1, len(traj) // 50)]:
             check_tcp_target(T, robot.limits)
-        t_r = float(getattr(plan, "t_release_s", t_line))
-        t_cmd = float(np.clip(t_r - self.release_latency_s, traj.t_s[0], traj.t_s[-1]))
         return {"T_above": T_above, "T_grasp": T_grasp, "traj": traj, "distance_m": distance, "t_release_s": t_r,
-                "t_command_s": t_cmd, "speed_mps": v, "accel_mps2": a}
+                "t_command_s": t_cmd, "speed_mps": v, "accel_mps2": line.accel_mps2, "line": line}
+
+    def _release_line(self, plan):
+        """The plan's release line on this cell (`robots.shot.ReleaseLine`): its speed, ramp and
+        release time, the cell file's cruise, the open command led by the gripper's latency."""
+        from robots.shot import ReleaseLine
+
+        c = self.config
+        v = float(plan.v_r_mps)
+        a = float(getattr(plan, "accel_mps2", c.release_accel_mps2))
+        t_r = getattr(plan, "t_release_s", None)
+        return ReleaseLine(speed_mps=v, accel_mps2=a, cruise_m=c.release_cruise_m,
+                           t_release_s=None if t_r is None else float(t_r), lead_s=self.release_latency_s,
+                           dt_s=1.0 / 500.0)
 
     def shoot(self, plan, *, seed: int = 0, record: bool = False, video: bool = False, on_frame=None) -> ShotLog:
         """Deliver block a with the planned release (`reasoning.shots.ReleasePlan`): see the
         module docstring. `seed`, `record`, `video` and `on_frame` are accepted for the `Cell` protocol and
         unused on a real cell (no simulated noise, no track, no video: the lane camera's image once
         the blocks rest is the record)."""
-        from robots.planning import plan_line
+        from robots.shot import deliver_release
 
         c = self.config
         if self.reduced_speed:
@@ -480,21 +489,18 @@ class RealCell:
             p = self.plan_shot(plan)
             if self.before_shot is not None:
                 self.before_shot(self, plan)
-            robot.gripper_open()
-            robot.move_linear(p["T_above"], c.move_speed_mps, c.move_accel_mps2)
-            robot.move_linear(p["T_grasp"], c.move_speed_mps / 2, c.move_accel_mps2)
-            held = robot.gripper_close()
-            if held is None or held is False:
-                robot.gripper_open()
-                robot.move_linear(p["T_above"], c.move_speed_mps, c.move_accel_mps2)
-                raise RobotError(f"the gripper closed on nothing at the grasp point ({c.grasp_x_m}, {c.lane_y_m}) "
-                                 "m: put block a there (the cell file's [lane] grasp_x_m, lane_y_m)")
-            # re-planned from where the arm really is (plan_shot planned the same line from IK)
-            traj = plan_line(robot.kin, robot.joints(), direction=(1.0, 0.0, 0.0), distance_m=p["distance_m"],
-                             speed_mps=p["speed_mps"], accel_mps2=p["accel_mps2"], dt_s=1.0 / 500.0,
-                             limits=robot.limits)
-            t_cmd = float(np.clip(p["t_command_s"], traj.t_s[0], traj.t_s[-1]))
-            rel = robot.timed_release(traj, release_time_s=t_cmd)
+
+            def check_held(held) -> None:
+                if held is None or held is False:
+                    robot.gripper_open()
+                    robot.move_linear(p["T_above"], c.move_speed_mps, c.move_accel_mps2)
+                    raise RobotError(f"the gripper closed on nothing at the grasp point ({c.grasp_x_m}, "
+                                     f"{c.lane_y_m}) m: put block a there (the cell file's [lane] grasp_x_m, lane_y_m)")
+
+            # the line is re-planned from where the arm really is (plan_shot planned it from IK)
+            traj, rel = deliver_release(robot, p["line"], check_held=check_held,
+                                        approach=((p["T_above"], c.move_speed_mps, c.move_accel_mps2),
+                                                  (p["T_grasp"], c.move_speed_mps / 2, c.move_accel_mps2)))
             self.shots += 1
             # the jaws let go `release_latency_s` after the command: the arm's measured state at the
             # command plus the planned line's advance over the latency

@@ -14,7 +14,8 @@ BELIEVED friction, handed in from app/.
 
 Two delivery modes, and every outcome says which one ran:
 
-- "arm": the SimUR5 grasps a, follows an IK-planned straight line (`robots.planning.plan_line`:
+- "arm": the SimUR5 grasps a, follows an IK-planned straight line (`robots.shot.deliver_release`,
+  the delivery the real cell shares; `robots.planning.plan_line`:
   trapezoidal profile, joint position/speed limits checked before anything moves) and opens the
   gripper at t_r (`Robot.timed_release`). A planner `SafetyError` (e.g. the elbow's 180 deg/s)
   becomes an `InfeasibleShotError` naming that limit.
@@ -38,7 +39,7 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from reasoning.errors import ConfigError, InfeasibleShotError
-from reasoning.shots import ArmLimits, ReleasePlan, Sheet, release_line, success
+from reasoning.shots import ArmLimits, ReleasePlan, Sheet, success
 from robots.cell import LaneView, NoiseModel, ShotLog, clear_view
 from robots.sim.world import World, WorldConfig
 
@@ -303,7 +304,8 @@ def _deliver_with_arm(plan: ReleasePlan, mu_true: float, sheet: Sheet, *, alpha:
                       field_: FrictionField | None, seed: int,
                       world_config: WorldConfig | None, limits: ArmLimits | None,
                       record: bool, approach: bool = False, observe=None, on_frame=None):
-    """Grasp a, accelerate along the lane (IK-planned line), open at t_r, measure the stops.
+    """Grasp a, accelerate along the lane and open at t_r (`robots.shot.deliver_release`, the
+    delivery both cells share), then step the blocks until they rest and measure the stops.
 
     approach=False starts the arm at the grasp pose (the bench: the grasp is not what is
     measured); approach=True comes down from above the block first.
@@ -311,9 +313,9 @@ def _deliver_with_arm(plan: ReleasePlan, mu_true: float, sheet: Sheet, *, alpha:
     release (TCP x, block body velocity) and stops, then the arm's measured TCP x [m] and TCP
     velocity along the lane [m/s] at the release (what the robot itself knows).
     """
-    from robots.errors import RobotError
+    from robots.errors import IKError, RobotError, SafetyError
     from robots.limits import ur5_limits
-    from robots.planning import plan_line
+    from robots.shot import ReleaseLine, deliver_release
     from robots.sim_ur5 import SimUR5
 
     limits = limits or arm_limits_for()
@@ -346,35 +348,23 @@ def _deliver_with_arm(plan: ReleasePlan, mu_true: float, sheet: Sheet, *, alpha:
         if not ik.success:
             raise InfeasibleShotError(f"{plan.shot}: binding limit 'reach': the grasp point "
                                       f"{np.round(T_grasp[:3, 3], 3).tolist()} m is not reachable")
-        try:
-            if approach:
-                robot = SimUR5(world, robot_limits)
-                T_above = T_grasp.copy()
-                T_above[2, 3] += 0.08
-                robot.move_linear(T_above, 0.3, 1.0)
-                robot.move_linear(T_grasp, 0.1, 0.5)
-            else:
-                robot = SimUR5(world, robot_limits, q_start=ik.q)
-            world.step(20)
-            held = robot.gripper_close()
+
+        def check_held(held) -> None:
             if held != a:
                 raise RobotError(f"the jaws closed on {held!r}, not block a ({a})")
-            v_cmd = plan.v_r_mps * speed_scale
-            c = limits.cruise_m
-            distance, t_line = release_line(v_cmd, limits.accel_mps2, c)
-            traj = plan_line(kin, robot.joints(), direction=(1.0, 0.0, 0.0), distance_m=distance,
-                             speed_mps=v_cmd, accel_mps2=limits.accel_mps2, dt_s=1.0 / 1000.0,
-                             limits=robot_limits)
-        except Exception as exc:   # planner/safety limits are shot limits here
-            from robots.errors import IKError, SafetyError
-            if isinstance(exc, (SafetyError, IKError)):
-                raise InfeasibleShotError(f"{plan.shot}: binding limit from the arm planner "
-                                          f"(v_r = {plan.v_r_mps:.3f} m/s): {exc}") from exc
-            raise
-        t_r = t_line + jitter_s
-        t_r = float(np.clip(t_r, traj.t_s[0], traj.t_s[-1]))
+
+        above = T_grasp.copy()
+        above[2, 3] += 0.08
+        line = ReleaseLine(speed_mps=plan.v_r_mps * speed_scale, accel_mps2=limits.accel_mps2,
+                           cruise_m=limits.cruise_m, lead_s=-jitter_s, dt_s=1.0 / 1000.0)
+        try:
+            robot = SimUR5(world, robot_limits) if approach else SimUR5(world, robot_limits, q_start=ik.q)
+            _, rel = deliver_release(robot, line, check_held=check_held, before_grasp=lambda: world.step(20),
+                                        approach=((above, 0.3, 1.0), (T_grasp, 0.1, 0.5)) if approach else ())
+        except (SafetyError, IKError) as exc:   # planner/safety limits are shot limits here
+            raise InfeasibleShotError(f"{plan.shot}: binding limit from the arm planner "
+                                      f"(v_r = {plan.v_r_mps:.3f} m/s): {exc}") from exc
         track: list | None = [] if record else None
-        rel = robot.timed_release(traj, release_time_s=t_r)
         x_rel = float(rel.T_tcp[0, 3])
         v_obj = rel.object_velocity_mps
         v_rel = float(v_obj[0]) if np.all(np.isfinite(v_obj)) else float(rel.tcp_velocity_mps[0])
