@@ -7,6 +7,7 @@ cells that differ only in the surface's truth hand over the same geometry, frame
 import dataclasses
 
 import numpy as np
+import pytest
 
 from policies.curling import ShotSetup, plan_shot
 from reasoning.decision import class_belief
@@ -50,6 +51,7 @@ def _crossings(cell, capture_seed: int = 1) -> dict:
     return got
 
 
+@pytest.mark.slow
 def test_no_truth_value_crosses_the_seam_in_streams_metadata_frames_logs_or_geometry():
     surface = draw_unseen("metals", 1, DRAW_SEED_A)[0]
     with SealedCell(SimCell.build(SimCellConfig(surface=surface, seed=0, mode="block")), truth=surface) as cell:
@@ -68,6 +70,7 @@ def test_no_truth_value_crosses_the_seam_in_streams_metadata_frames_logs_or_geom
         assert cell.truth()["surface"]["name"] == surface.name          # the one door, for reports
 
 
+@pytest.mark.slow
 def test_cells_that_differ_only_in_the_surfaces_truth_hand_over_the_same_geometry_frames_and_metadata():
     a = draw_unseen("metals", 1, DRAW_SEED_A)[0]
     b = draw_unseen("wood", 1, DRAW_SEED_B)[0]

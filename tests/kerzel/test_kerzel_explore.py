@@ -39,6 +39,7 @@ def test_pressure_hep_stops_at_the_threshold_and_measures_from_first_contact():
     assert rec.signals["pressure"].rate_hz == 100.0
 
 
+@pytest.mark.slow
 def test_bulk_lateral_hep_holds_the_pre_slide_force_within_10_percent_and_gives_300_samples():
     recs = FD.generate(K.kerzel_surfaces(["3", "8", "14", "32"]), 10, 0, procedure="lateral", progress=False)
     pre = np.array([r.extra["pre_slide_force_n"] for r in recs])

@@ -18,6 +18,7 @@ def data():
     return recs, cfg, compute_features(recs, cfg.modalities, cfg.features)
 
 
+@pytest.mark.slow
 def test_centroid_and_1nn_equal_numpy_references_on_random_vectors():
     rng = np.random.default_rng(3)
     X, y = rng.normal(size=(60, 5)) * [1, 10, 0.1, 3, 1], rng.integers(0, 4, 60)

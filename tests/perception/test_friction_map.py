@@ -54,6 +54,7 @@ def test_fit_needs_every_category():
         fit_friction_map(few, CLASSES)
 
 
+@pytest.mark.slow
 def test_map_json_round_trip_and_signal_model_refusal(tmp_path):
     model, report = fit_friction_map(_samples(8), CLASSES, seed=2)
     fmap = FrictionMap(model, {"bias_m": 0.001}, {"signal_model": "2", "calibration_draw_seed": 7}, report)

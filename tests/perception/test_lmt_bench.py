@@ -69,6 +69,7 @@ def test_tiny_bench_scores_network_and_every_baseline_on_each_protocol_and_resum
         assert again["protocols"][k]["baselines"] == row["baselines"]
 
 
+@pytest.mark.slow
 def test_evaluate_known_protocol_runs_on_an_lmt_folder_and_prints_baselines(lmt_folder, tmp_path, capsys):
     """It used to refuse: the unknown-material leak check applied to a known-material split."""
     assert main(["evaluate", "--data", str(lmt_folder), "--config", "tiny", "--epochs", "2", "--protocol", "known",

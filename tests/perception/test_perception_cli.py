@@ -2,11 +2,14 @@
 
 import json
 
+import pytest
+
 from app.cli import main
 from perception.dataset import write_dataset
 from tests.perception.conftest import synth_recordings
 
 
+@pytest.mark.slow
 def test_train_classify_evaluate_from_the_command_line(tmp_path, capsys):
     data = write_dataset(tmp_path / "d.h5", synth_recordings(n_per_material=4, seconds=0.5))
     assert main(["dataset", "inspect", str(data)]) == 0

@@ -99,6 +99,7 @@ def test_checkpoint_round_trip_and_refusals(tiny, tmp_path):
         back.predict_proba([other_rate])
 
 
+@pytest.mark.slow
 def test_fine_tuning_copies_pretrained_weights_and_learns_new_classes(tiny, tmp_path):
     recs, cfg, feats = tiny
     pre = train(recs, cfg, features=feats, progress=False, checkpoint_path=tmp_path / "pre.pt")

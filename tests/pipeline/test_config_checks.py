@@ -86,6 +86,7 @@ def test_a_slide_no_class_could_make_is_refused_before_the_arm_moves():
     assert "locate+grasp" not in started and cells[0].shots == []
 
 
+@pytest.mark.slow
 def test_a_takeout_the_perceived_friction_rules_out_is_refused_before_the_probe_moves_a_block():
     """cork_board (mu 0.60) with the tool speed capped at 1.0 m/s: a takeout is possible on the
     table's most slippery classes (the plan check passes) but not on what the swipes perceive:

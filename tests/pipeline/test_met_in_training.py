@@ -57,6 +57,7 @@ def test_without_a_list_the_recorded_draws_decide_or_it_is_unknown():
     assert _any_met({"classifier": False, "friction map": False}) is False
 
 
+@pytest.mark.slow
 def test_the_main_job_on_a_calibration_material_reports_it_met(capsys):
     """End to end: the job on the friction map's calibration material says so in its report and
     its printout, where it used to say "never seen in training"."""

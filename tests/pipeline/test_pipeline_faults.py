@@ -54,6 +54,7 @@ def test_tool_knocked_off_its_stand_is_refused_as_implausible():
     assert _closed(worlds[0])
 
 
+@pytest.mark.slow
 def test_a_swipe_that_loses_contact_is_a_swipe_stage_error():
     def sink(world):     # the patch is 5 cm lower than the cell's survey says
         pos, orn = p.getBasePositionAndOrientation(world.patch_id, physicsClientId=world.client)

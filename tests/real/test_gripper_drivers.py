@@ -100,6 +100,7 @@ def _do_gripper(**kw):
     return arm, make_gripper(cfg, io=io, receive=FakeReceive(arm))
 
 
+@pytest.mark.slow
 def test_a_digital_output_gripper_switches_the_configured_pin():
     arm, g = _do_gripper()
     assert isinstance(g, UrDigitalOutGripper)

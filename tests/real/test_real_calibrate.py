@@ -19,6 +19,7 @@ def _args(cell, **kw):
     return argparse.Namespace(**base)
 
 
+@pytest.mark.slow
 def test_the_real_calibration_moves_nothing_without_confirmation(tmp_path):
     with fake_cell(tmp_path) as fk:
         with pytest.raises(CurlbotError, match="not confirmed.*nothing was moved"):

@@ -65,6 +65,7 @@ def test_a_swipe_s_streams_are_cropped_to_its_window_on_the_one_clock(tmp_path):
     assert s.contact and np.nanmax(s.streams["normal"].samples) > 1.0
 
 
+@pytest.mark.slow
 def test_a_shot_grasps_plans_releases_early_by_the_latency_and_leaves_the_view(tmp_path):
     with fake_cell(tmp_path) as fk:
         cell = fk.connect()
@@ -101,6 +102,7 @@ def test_a_shot_grasps_plans_releases_early_by_the_latency_and_leaves_the_view(t
     assert log.release_v_mps == pytest.approx(v, rel=0.03)
 
 
+@pytest.mark.slow
 def test_the_controller_s_slider_and_a_missing_latency_refuse_a_shot_before_moving(tmp_path):
     with fake_cell(tmp_path, latency_s=None) as fk:
         with fk.connect(devices=("gripper",)) as cell:
@@ -162,6 +164,7 @@ def test_the_cell_file_refuses_unknown_sections_and_misplaced_keys(tmp_path):
     assert cfg.release_latency_s is None and cfg.make_lane_view().fiducial_marker_m == 0.06
 
 
+@pytest.mark.slow
 def test_the_latency_calibration_is_stored_in_the_cell_file_and_read_back(tmp_path):
     from robots.real.cell import calibrate_latency_into
 

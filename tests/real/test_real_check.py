@@ -42,6 +42,7 @@ def no_connection(monkeypatch):
     return rj
 
 
+@pytest.mark.slow
 def test_check_passes_on_a_ready_cell_without_connecting(tmp_path, no_connection):
     with fake_cell(tmp_path) as fk:
         lines = no_connection.check_real(_args(fk.path), classifier=RealClassifier())
@@ -52,6 +53,7 @@ def test_check_passes_on_a_ready_cell_without_connecting(tmp_path, no_connection
     assert fk.arms == []                     # no fake arm was ever made
 
 
+@pytest.mark.slow
 def test_check_refuses_what_the_real_job_would_refuse(tmp_path, no_connection):
     with fake_cell(tmp_path, latency_s=None) as fk:
         with pytest.raises(CurlbotError, match="release latency is not measured.*refused before anything moved"):

@@ -162,6 +162,7 @@ def test_a_fault_in_the_shot_stops_the_arm_and_keeps_the_recording(tmp_path, ren
     assert len(read_dataset(tmp_path / "recordings.h5").recordings) == 1
 
 
+@pytest.mark.slow
 def test_the_job_swipes_with_the_cell_files_swipe_settings(tmp_path, rendered):
     """The job's swipes take the cell file's `[swipe]` speed and force limit (issue 26 item 3):
     edited away from the defaults (0.25 m/s, 10 N), the commanded swipe speed, the arm's peak
@@ -218,6 +219,7 @@ class CommandLog:
         setattr(self._robot, name, value)
 
 
+@pytest.mark.slow
 def test_the_dry_run_is_the_job_the_arm_runs(tmp_path, rendered):
     """The job on the fake arm and the same job on the checking robot (`app.dry_run`, the same
     stand-in classifier) give the same command sequence, ending at the same places within the

@@ -6,6 +6,7 @@ import math
 import time
 
 import numpy as np
+import pytest
 
 from robots.kinematics import Kinematics
 from robots.model import load_ur5
@@ -28,6 +29,7 @@ CTRL_RATE = 1 - 40e-6        # controller seconds per host second
 RTDE_DELAY_S = 0.0005        # a packet becomes readable this long after its time stamp
 
 
+@pytest.mark.slow
 def test_arm_tactile_and_audio_recorded_together_share_the_host_time_base():
     t0 = time.monotonic()
 

@@ -84,6 +84,7 @@ def test_a_recording_is_time_stamped_and_survives_a_disconnect_mid_stream():
     assert streams["normal"].unit == "N" and len(streams["friction"]) == len(rec)
 
 
+@pytest.mark.slow
 def test_tactile_time_stamps_match_when_the_sensor_sampled_within_5_ms():
     msgs = xela_messages(300)
     with FakeXelaServer(msgs, rate_hz=200.0) as server:

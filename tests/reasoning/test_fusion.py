@@ -49,6 +49,7 @@ def test_fused_interval_covers_ninety_percent_of_materials_from_its_own_prior():
     assert 0.86 <= np.mean(hits) <= 0.94
 
 
+@pytest.mark.slow
 def test_fused_is_sharper_than_the_class_table_and_than_the_measurement_alone():
     table, model = default_table(), _model()
     rng = np.random.default_rng(4)

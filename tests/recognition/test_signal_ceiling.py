@@ -35,6 +35,7 @@ def test_tactile_front_end_keeps_the_spectrum_and_the_slope_of_a_100_hz_stream()
     assert f["friction.median"] == pytest.approx(0.5, abs=0.01)
 
 
+@pytest.mark.slow
 def test_the_ceiling_names_never_seen_materials_of_a_separable_toy_set():
     train = tone_recordings(CATS, materials_per_cat=5, takes=2, seed=0)
     test = [r for r in tone_recordings(CATS, materials_per_cat=7, takes=1, seed=1) if r.surface[-1] in "56"]

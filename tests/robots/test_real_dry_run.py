@@ -113,6 +113,7 @@ def test_without_dry_run_the_plan_is_printed_and_nothing_moves_unconfirmed(tmp_p
         assert made[0].calls[-1][0] == "speedStop"        # stopped all the same
 
 
+@pytest.mark.slow
 def test_reduced_speed_checks_capped_speeds_and_stops_before_the_shot(tmp_path, capsys):
     made = []
     assert run_real(_args(cell=_cell(tmp_path), reduced_speed=True), make_robot=_fake_factory(made)) == 0

@@ -50,6 +50,7 @@ def test_pose_vectors_round_trip_and_frames_follow_the_ur_base_convention():
     assert arm.calls[0][1][0] == pytest.approx([0, 0, 0.14, 0, 0, 0])  # the model's tool offset
 
 
+@pytest.mark.slow
 def test_force_held_swipe_sends_the_expected_ur_rtde_calls():
     robot, arm, _ = _robot()
     T0 = _start(robot)
@@ -121,6 +122,7 @@ def test_move_until_contact_stops_when_the_force_passes_the_threshold():
     assert arm.names()[-1] == "speedStop"
 
 
+@pytest.mark.slow
 def test_an_exception_mid_swipe_stops_force_mode_and_the_arm():
     robot, arm, _ = _robot(fail_on={"speedL": 700})  # ~530 approach periods, then the swipe
     with pytest.raises(FakeRtdeFailure):

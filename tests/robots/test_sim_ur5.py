@@ -72,6 +72,7 @@ def test_force_held_swipe_presses_at_the_commanded_force_and_feels_friction(tool
     assert np.all(np.abs(speed - 0.25) < 0.05 * 0.25)
 
 
+@pytest.mark.slow
 def test_friction_is_the_same_in_every_sliding_direction(tool_arm):
     world, robot = tool_arm
     T0 = _swipe_start(world, robot, 0.01)

@@ -35,6 +35,7 @@ def test_generate_writes_a_valid_dataset_of_catalog_and_drawn_materials(tmp_path
         assert 0.3 <= r.force_n <= 2.0  # pressed to ~1 N (+-15 % per take, height and tilt errors)
 
 
+@pytest.mark.slow
 def test_same_seed_same_data_other_seed_other_materials(tmp_path):
     from app.commands.generate import generate_surfaces
 
