@@ -145,7 +145,7 @@ def test_evaluate_and_the_lmt_bench_give_the_same_per_fold_figures_by_default(tm
     net = bench["protocols"]["lomo"]["network"]
     assert net["refit"] is True and net["seeds"] == [0, 1] and bench["recipe"] == printed["recipe"]
     assert net["accuracy_per_seed"] == [s["accuracy"] for s in ev["per_seed"]]
-    cells = [json.loads(p.read_text()) for p in (tmp_path / "runs").glob("lomo__network__*.json")]
+    cells = [json.loads(p.read_text())["result"] for p in (tmp_path / "runs").glob("lomo__network__*.json")]
     assert len(cells) == len(ev["folds"]) == 2 * 6
     classes = ev["classes"]
     conf = np.zeros((len(classes), len(classes)), dtype=int)
